@@ -1,0 +1,27 @@
+//! One module per subcommand.
+
+use anyhow::Result;
+use clap::Subcommand;
+
+mod convert;
+mod info;
+mod tags;
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    Convert(convert::ConvertArgs),
+    Tags(tags::TagsArgs),
+    Info(info::InfoArgs),
+}
+
+impl Command {
+    /// Runs the subcommand.
+    pub fn run(self) -> Result<()> {
+        match self {
+            Command::Convert(a) => a.run(),
+            Command::Tags(a) => a.run(),
+            Command::Info(a) => a.run(),
+        }
+    }
+}

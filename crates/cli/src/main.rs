@@ -1,0 +1,37 @@
+//! `rfidbot`: one binary for the robot and for offline work on its logs.
+//!
+//! Exit codes: 0 success, 1 the work failed (bad input, I/O, a check that did not pass),
+//! 2 the command line was wrong.
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+mod commands;
+mod input;
+
+use commands::Command;
+
+/// Map a building, locate its RFID tags, and drive to them.
+///
+/// rfidbot reads and writes Player text logs, the 2009 report's RFID logs, CARMEN logs
+/// (optionally gzipped), MCAP (Foxglove schemas) and TUM trajectories.
+///
+/// Exit codes: 0 success, 1 the work failed (bad input, I/O), 2 the command line was wrong.
+#[derive(Parser, Debug)]
+#[command(name = "rfidbot", version, propagate_version = true, max_term_width = 100)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command.run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("rfidbot: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,236 @@
+//! Which format a file is in, and reading or writing any of them.
+
+use std::fmt;
+use std::path::Path;
+
+use rfidbot_msgs::Record;
+
+use crate::text::maybe_gunzip;
+use crate::{
+    Log, ReadError, ReadOptions, WriteOptions, WriteReport, carmen, mcap_log, player, rfid_log, tum,
+};
+
+/// A log format rfidbot reads and writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// Player 2.x text log (`laser`, `position2d`).
+    Player,
+    /// The 2009 report's RFID log.
+    RfidLog,
+    /// CARMEN log.
+    Carmen,
+    /// MCAP with Foxglove JSON schemas.
+    Mcap,
+    /// TUM trajectory.
+    Tum,
+}
+
+impl Format {
+    /// Every format, in the order `--help` lists them.
+    pub const ALL: [Format; 5] = [Format::Player, Format::RfidLog, Format::Carmen, Format::Mcap, Format::Tum];
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Player => "player",
+            Format::RfidLog => "rfid",
+            Format::Carmen => "carmen",
+            Format::Mcap => "mcap",
+            Format::Tum => "tum",
+        }
+    }
+
+    /// The format of a command-line name.
+    pub fn from_name(name: &str) -> Option<Format> {
+        Format::ALL.into_iter().find(|f| f.name() == name)
+    }
+
+    /// The format a file name says, when its extension is unambiguous (`.mcap`, `.tum`,
+    /// `.clf`, `.clf.gz`).
+    pub fn from_path(path: &Path) -> Option<Format> {
+        let name = path.file_name()?.to_str()?.to_ascii_lowercase();
+        let name = name.strip_suffix(".gz").unwrap_or(&name);
+        let ext = name.rsplit_once('.')?.1;
+        match ext {
+            "mcap" => Some(Format::Mcap),
+            "tum" => Some(Format::Tum),
+            "clf" | "carmen" => Some(Format::Carmen),
+            "player" => Some(Format::Player),
+            "rfid" => Some(Format::RfidLog),
+            _ => None,
+        }
+    }
+
+    /// Guesses the format from the content (for `.log`, `.txt` and other ambiguous names):
+    /// the first lines that are not comments decide.
+    pub fn sniff(bytes: &[u8]) -> Option<Format> {
+        if bytes.starts_with(mcap::MAGIC) {
+            return Some(Format::Mcap);
+        }
+        let head = &bytes[..bytes.len().min(1 << 20)];
+        let (text, _) = maybe_gunzip(head);
+        let text = String::from_utf8_lossy(&text[..text.len().min(1 << 20)]);
+        let line = text.lines().map(str::trim).find(|l| !l.is_empty() && !l.starts_with('#'))?;
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        let first = fields[0];
+        if first.starts_with(|c: char| c.is_ascii_uppercase())
+            && first.chars().all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_')
+        {
+            return Some(Format::Carmen);
+        }
+        let number = |s: &str| s.parse::<f64>().is_ok();
+        if !number(first) {
+            return None;
+        }
+        if fields.len() >= 7 && fields[3].chars().all(|c| c.is_ascii_alphanumeric()) && !number(fields[3]) {
+            return Some(Format::Player);
+        }
+        if fields.len() == 8 && fields.iter().all(|f| number(f)) && fields[1].contains(['.', 'e', 'E']) {
+            return Some(Format::Tum);
+        }
+        if fields.len() >= 2 && fields[1].parse::<usize>().is_ok() {
+            return Some(Format::RfidLog);
+        }
+        None
+    }
+}
+
+impl fmt::Display for Format {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Reads a log held in memory. `source` names it in errors.
+pub fn read_bytes(
+    source: &str,
+    bytes: &[u8],
+    format: Format,
+    options: ReadOptions,
+) -> Result<Log, ReadError> {
+    match format {
+        Format::Player => player::read(source, bytes, options),
+        Format::RfidLog => rfid_log::read(source, bytes, options),
+        Format::Carmen => carmen::read(source, bytes, options),
+        Format::Mcap => mcap_log::read(source, bytes, options),
+        Format::Tum => tum::read(source, bytes, options),
+    }
+}
+
+/// Reads a log file; `format` overrides the name and content checks.
+pub fn read_file(
+    path: &Path,
+    format: Option<Format>,
+    options: ReadOptions,
+) -> Result<(Log, Format), ReadError> {
+    let bytes = std::fs::read(path).map_err(|source| ReadError::Io { path: path.to_owned(), source })?;
+    let source = path.display().to_string();
+    let format = match format.or_else(|| Format::from_path(path)).or_else(|| Format::sniff(&bytes)) {
+        Some(f) => f,
+        None => {
+            return Err(ReadError::Format {
+                source_name: source,
+                message: "cannot tell the log format from its name or first line; name it with --from".into(),
+            });
+        }
+    };
+    read_bytes(&source, &bytes, format, options).map(|log| (log, format))
+}
+
+/// Writes records in a format into memory.
+pub fn write_bytes(
+    records: &[Record],
+    format: Format,
+    options: &WriteOptions,
+) -> Result<(Vec<u8>, WriteReport), String> {
+    let mut text = String::new();
+    let report = match format {
+        Format::Player => player::write(records, &mut text),
+        Format::RfidLog => rfid_log::write(records, &mut text),
+        Format::Carmen => carmen::write(records, &mut text),
+        Format::Tum => tum::write(records, options.pose_topic.as_deref(), &mut text),
+        Format::Mcap => return write_mcap(records, options),
+    };
+    Ok((text.into_bytes(), report))
+}
+
+fn write_mcap(records: &[Record], options: &WriteOptions) -> Result<(Vec<u8>, WriteReport), String> {
+    let mut recorder =
+        mcap_log::McapRecorder::new(std::io::Cursor::new(Vec::new())).map_err(|e| e.to_string())?;
+    let derive_tf = options.derive_tf && !records.iter().any(|r| r.topic == rfidbot_msgs::topics::TF);
+    let mut report = WriteReport::default();
+    for record in records {
+        recorder
+            .write(record)
+            .map_err(|e| format!("record at {} s on {}: {e}", record.time, record.topic))?;
+        report.written += 1;
+        if let Some(tf) = derive_tf.then(|| mcap_log::tf_for(record)).flatten() {
+            recorder.write(&tf).map_err(|e| e.to_string())?;
+        }
+    }
+    let bytes = recorder.finish().map_err(|e| e.to_string())?.into_inner();
+    Ok((bytes, report))
+}
+
+/// Writes records to a file, via a temporary file beside it so a failure leaves no half file.
+/// Fails, writing nothing, when there are records but the format can hold none of them.
+pub fn write_file(
+    path: &Path,
+    records: &[Record],
+    format: Format,
+    options: &WriteOptions,
+) -> Result<WriteReport, String> {
+    let (bytes, report) = write_bytes(records, format, options)?;
+    if report.written == 0 && !records.is_empty() {
+        let topics: Vec<String> = report.unrepresentable.keys().cloned().collect();
+        return Err(format!(
+            "a {format} log can hold none of the {} records (topics {}); nothing was written",
+            records.len(),
+            topics.join(", ")
+        ));
+    }
+    let gz = path.extension().is_some_and(|e| e == "gz");
+    let bytes = if gz && format != Format::Mcap {
+        use std::io::Write as _;
+        let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+        enc.write_all(&bytes).and_then(|_| enc.finish()).map_err(|e| format!("{}: {e}", path.display()))?
+    } else {
+        bytes
+    };
+    let tmp = path.with_file_name(format!(
+        ".{}.partial",
+        path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+    ));
+    std::fs::write(&tmp, &bytes).and_then(|_| std::fs::rename(&tmp, path)).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        format!("{}: {e}", path.display())
+    })?;
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tells_formats_apart() {
+        let cases: [(&str, Option<Format>); 7] = [
+            (
+                "1245349416.451 16777343 6665 position2d 00 001 001 +01.155 -00.971 -1.736\n",
+                Some(Format::Player),
+            ),
+            ("# comment\nODOM 0 0 0 0 0 0 1.0 h 1.0\n", Some(Format::Carmen)),
+            ("1245349397.3 2 00a1 100 00b2 99\n", Some(Format::RfidLog)),
+            ("1245349397.3 3 00a1 100 00b2 99 00c3 98\n", Some(Format::RfidLog)),
+            ("1.5 0.25 0.5 0 0 0 0 1\n", Some(Format::Tum)),
+            ("hello world\n", None),
+            ("", None),
+        ];
+        for (text, want) in cases {
+            assert_eq!(Format::sniff(text.as_bytes()), want, "{text:?}");
+        }
+        assert_eq!(Format::from_path(Path::new("intel-drift.clf.gz")), Some(Format::Carmen));
+        assert_eq!(Format::from_path(Path::new("run.MCAP")), Some(Format::Mcap));
+        assert_eq!(Format::from_path(Path::new("rawdata.log")), None);
+    }
+}

@@ -1,0 +1,32 @@
+//! Readers and writers for the logs rfidbot reads and records.
+//!
+//! | format | read | write | what it holds |
+//! |---|---|---|---|
+//! | [`Format::Player`] | ✓ | ✓ | Player 2.x text logs: `laser` scans and `position2d` odometry |
+//! | [`Format::RfidLog`] | ✓ | ✓ | the 2009 report's RFID log: one line per read cycle |
+//! | [`Format::Carmen`] | ✓ | ✓ | CARMEN `.clf`/`.log` (optionally gzipped): `FLASER`, `RLASER`, `ROBOTLASER1`, `ODOM`, `TRUEPOS` |
+//! | [`Format::Mcap`] | ✓ | ✓ | MCAP with Foxglove JSON schemas: every topic |
+//! | [`Format::Tum`] | ✓ | ✓ | TUM trajectories (`timestamp x y z qx qy qz qw`) |
+//!
+//! Every reader works on bytes already in memory (no I/O), returns an error naming the source,
+//! the line (or message) and what was expected, and never panics. With
+//! [`ReadOptions::lenient`] bad lines are skipped and counted instead. A file cut short (a
+//! line cut mid-way, a gzip stream or an MCAP file without its end) reads up to the damage,
+//! which [`ReadReport::damage`] describes.
+
+mod carmen;
+mod error;
+mod format;
+mod log;
+mod mcap_log;
+mod player;
+mod rfid_log;
+pub mod summary;
+mod text;
+mod tum;
+
+pub use error::ReadError;
+pub use format::{Format, read_bytes, read_file, write_bytes, write_file};
+pub use log::{Log, ReadOptions, ReadReport, WriteOptions, WriteReport};
+pub use mcap_log::{McapRecorder, RecordError, schemas};
+pub use tum::default_pose_topic;

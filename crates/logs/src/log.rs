@@ -1,0 +1,70 @@
+//! A log in memory, and what reading or writing it reported.
+
+use std::collections::BTreeMap;
+
+use rfidbot_msgs::Record;
+
+use crate::ReadError;
+
+/// How to read.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ReadOptions {
+    /// Skip bad lines (or undecodable messages) and count them instead of failing.
+    pub lenient: bool,
+}
+
+/// What a reader noticed besides the records.
+#[derive(Debug, Default)]
+pub struct ReadReport {
+    /// Lines or messages skipped on purpose (other interfaces, unknown types), by what they were.
+    pub skipped: BTreeMap<String, usize>,
+    /// Lines or messages skipped because they were bad (only with [`ReadOptions::lenient`]).
+    pub bad: usize,
+    /// The first bad line's error, when `bad > 0`.
+    pub first_bad: Option<ReadError>,
+    /// Where the input was cut short, if it was; everything before it was read.
+    pub damage: Option<String>,
+}
+
+impl ReadReport {
+    /// Counts one skipped item of the given kind.
+    pub fn skip(&mut self, what: impl Into<String>) {
+        *self.skipped.entry(what.into()).or_default() += 1;
+    }
+}
+
+/// Records read from one source, in the order the source holds them.
+#[derive(Debug, Default)]
+pub struct Log {
+    /// The records.
+    pub records: Vec<Record>,
+    /// What the reader noticed.
+    pub report: ReadReport,
+}
+
+/// How to write.
+#[derive(Clone, Debug, Default)]
+pub struct WriteOptions {
+    /// MCAP: add a `/tf` transform `odom → base_link` for every odometry record, so Foxglove's 3D
+    /// panel can place the scans (skipped when the records already carry `/tf`).
+    pub derive_tf: bool,
+    /// TUM: the topic whose poses make the trajectory (default: the first of
+    /// `/localization/pose`, `/ground_truth/pose`, `/odom`, `/scan` present).
+    pub pose_topic: Option<String>,
+}
+
+/// What a writer did.
+#[derive(Debug, Default)]
+pub struct WriteReport {
+    /// Records written.
+    pub written: usize,
+    /// Records the format cannot hold, by topic.
+    pub unrepresentable: BTreeMap<String, usize>,
+}
+
+impl WriteReport {
+    /// Counts one record the format cannot hold.
+    pub fn cannot_hold(&mut self, topic: &str) {
+        *self.unrepresentable.entry(topic.to_owned()).or_default() += 1;
+    }
+}

@@ -1,0 +1,938 @@
+//! MCAP logs with Foxglove's well-known JSON schemas where one exists (`foxglove.LaserScan`,
+//! `foxglove.PoseInFrame`, `foxglove.FrameTransform`, `foxglove.CompressedImage`,
+//! `foxglove.Grid`) and rfidbot's own JSON schemas for tag reads, robot state, velocity
+//! commands and ground-truth tags. Schema encoding `jsonschema`, message encoding `json`.
+//!
+//! Fields Foxglove's schemas lack (a scan's range limits and increment, odometry velocities)
+//! travel as extra properties, which Foxglove ignores, so every message reads back unchanged.
+
+use std::collections::{BTreeMap, HashMap};
+use std::io::{Seek, Write};
+
+use base64::Engine as _;
+use base64::engine::general_purpose::STANDARD as BASE64;
+use rfidbot_msgs::{
+    CameraFrame, GroundTruthTags, LaserScan, Message, OccupancyGrid, Odometry, Pose2, PoseStamped, Record,
+    RobotState, TagReads, Time, Transform, VelocityCommand, topics,
+};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use crate::{Log, ReadError, ReadOptions};
+
+/// Frame names used in the Foxglove messages.
+const ODOM_FRAME: &str = "odom";
+const BASE_FRAME: &str = "base_link";
+const LASER_FRAME: &str = "laser";
+const CAMERA_FRAME: &str = "camera";
+const MAP_FRAME: &str = "map";
+
+#[derive(Serialize, Deserialize)]
+struct Stamp {
+    sec: i64,
+    nsec: u32,
+}
+
+impl From<Time> for Stamp {
+    fn from(t: Time) -> Self {
+        let n = t.nanos();
+        Stamp { sec: n.div_euclid(1_000_000_000), nsec: n.rem_euclid(1_000_000_000) as u32 }
+    }
+}
+
+#[derive(Serialize, Deserialize, Default)]
+struct Vec3 {
+    x: f64,
+    y: f64,
+    #[serde(default)]
+    z: f64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct Vec2 {
+    x: f64,
+    y: f64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct Quat {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct FgPose {
+    position: Vec3,
+    orientation: Quat,
+    /// rfidbot: the exact heading, so poses survive the quaternion round trip bit for bit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    yaw: Option<f64>,
+}
+
+impl From<Pose2> for FgPose {
+    fn from(p: Pose2) -> Self {
+        let [x, y, z, w] = p.quaternion();
+        FgPose {
+            position: Vec3 { x: p.x, y: p.y, z: 0.0 },
+            orientation: Quat { x, y, z, w },
+            yaw: Some(p.theta),
+        }
+    }
+}
+
+impl FgPose {
+    fn pose2(&self) -> Pose2 {
+        let q = &self.orientation;
+        let yaw = self.yaw.unwrap_or_else(|| Pose2::yaw_of_quaternion([q.x, q.y, q.z, q.w]));
+        Pose2::new(self.position.x, self.position.y, yaw)
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+struct FgLaserScan {
+    timestamp: Stamp,
+    frame_id: String,
+    pose: FgPose,
+    start_angle: f64,
+    end_angle: f64,
+    /// Non-finite ranges (JSON has no NaN) are written as `null` and read back as NaN.
+    ranges: Vec<Option<f32>>,
+    #[serde(default)]
+    intensities: Vec<Option<f32>>,
+    #[serde(default)]
+    angle_increment: Option<f64>,
+    #[serde(default)]
+    range_min: Option<f32>,
+    #[serde(default)]
+    range_max: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    odom: Option<Pose2>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    logged_pose: Option<Pose2>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct Velocity {
+    vx: f64,
+    vy: f64,
+    omega: f64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct FgPoseInFrame {
+    timestamp: Stamp,
+    frame_id: String,
+    pose: FgPose,
+    /// Present on odometry: the robot's velocities.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    velocity: Option<Velocity>,
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    stall: bool,
+}
+
+#[derive(Serialize, Deserialize)]
+struct FgFrameTransform {
+    timestamp: Stamp,
+    parent_frame_id: String,
+    child_frame_id: String,
+    translation: Vec3,
+    rotation: Quat,
+    /// rfidbot: the exact heading.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    yaw: Option<f64>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct FgCompressedImage {
+    timestamp: Stamp,
+    frame_id: String,
+    data: String,
+    format: String,
+}
+
+#[derive(Serialize, Deserialize)]
+struct FgGridField {
+    name: String,
+    offset: u32,
+    /// Foxglove's NumericType: 1 = UINT8, 2 = INT8.
+    r#type: u32,
+}
+
+#[derive(Serialize, Deserialize)]
+struct FgGrid {
+    timestamp: Stamp,
+    frame_id: String,
+    pose: FgPose,
+    column_count: u32,
+    cell_size: Vec2,
+    row_stride: u32,
+    cell_stride: u32,
+    fields: Vec<FgGridField>,
+    data: String,
+}
+
+#[derive(Serialize, Deserialize)]
+struct Own<T> {
+    timestamp: Stamp,
+    #[serde(flatten)]
+    body: T,
+}
+
+/// The schemas rfidbot writes: Foxglove's own for the well-known types (with rfidbot's extra
+/// optional properties added), rfidbot's for the rest.
+pub mod schemas {
+    use serde_json::{Value, json};
+
+    /// Foxglove's published schema text, from `@foxglove/schemas` 2.1.0.
+    pub mod foxglove {
+        /// `foxglove.LaserScan`.
+        pub const LASER_SCAN: &str = include_str!("../schemas/foxglove/LaserScan.json");
+        /// `foxglove.PoseInFrame`.
+        pub const POSE_IN_FRAME: &str = include_str!("../schemas/foxglove/PoseInFrame.json");
+        /// `foxglove.FrameTransform`.
+        pub const FRAME_TRANSFORM: &str = include_str!("../schemas/foxglove/FrameTransform.json");
+        /// `foxglove.CompressedImage`.
+        pub const COMPRESSED_IMAGE: &str = include_str!("../schemas/foxglove/CompressedImage.json");
+        /// `foxglove.Grid`.
+        pub const GRID: &str = include_str!("../schemas/foxglove/Grid.json");
+    }
+
+    /// An official schema with extra optional top-level properties (and an exact `yaw` in every
+    /// `foxglove.Pose`).
+    fn extend(official: &str, extra: Value) -> Value {
+        let mut schema: Value = serde_json::from_str(official).expect("the bundled Foxglove schema is JSON");
+        add_yaw(&mut schema);
+        if let (Some(props), Value::Object(extra)) = (schema["properties"].as_object_mut(), extra) {
+            props.extend(extra);
+        }
+        schema
+    }
+
+    fn add_yaw(v: &mut Value) {
+        match v {
+            Value::Object(map) => {
+                let is_pose = map.get("title").and_then(Value::as_str) == Some("foxglove.Pose");
+                if is_pose && let Some(Value::Object(props)) = map.get_mut("properties") {
+                    props.insert("yaw".into(), yaw());
+                }
+                map.values_mut().for_each(add_yaw);
+            }
+            Value::Array(items) => items.iter_mut().for_each(add_yaw),
+            _ => {}
+        }
+    }
+
+    fn yaw() -> Value {
+        json!({"type": "number", "description": "rfidbot: the exact heading, radians"})
+    }
+
+    fn time() -> Value {
+        json!({"type": "object", "title": "time", "properties": {
+            "sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}}})
+    }
+    fn pose2(what: &str) -> Value {
+        json!({"type": "object", "description": format!("rfidbot: {what} (x, y in metres, theta in radians)"),
+            "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "theta": {"type": "number"}}})
+    }
+    fn object(title: &str, description: &str, properties: Value) -> Value {
+        json!({"title": title, "description": description, "type": "object", "properties": properties})
+    }
+
+    /// `foxglove.LaserScan`, with the scan's increment, range limits and logged poses.
+    pub fn laser_scan() -> Value {
+        extend(
+            foxglove::LASER_SCAN,
+            json!({
+            "angle_increment": {"type": "number", "description": "rfidbot: radians between readings"},
+            "range_min": {"type": "number", "description": "rfidbot: shortest valid range, m"},
+            "range_max": {"type": "number", "description": "rfidbot: longest valid range, m"},
+            "odom": pose2("the robot's odometry pose at this scan, from the source log"),
+            "logged_pose": pose2("the laser's pose as the source log gave it")}),
+        )
+    }
+    /// `foxglove.PoseInFrame`; odometry adds `velocity` and `stall`.
+    pub fn pose_in_frame() -> Value {
+        extend(
+            foxglove::POSE_IN_FRAME,
+            json!({
+            "velocity": {"type": "object", "description": "rfidbot odometry: vx, vy (m/s), omega (rad/s)",
+                "properties": {"vx": {"type": "number"}, "vy": {"type": "number"}, "omega": {"type": "number"}}},
+            "stall": {"type": "boolean", "description": "rfidbot odometry: the motors report a stall"}}),
+        )
+    }
+    /// `foxglove.FrameTransform`, with the exact heading.
+    pub fn frame_transform() -> Value {
+        extend(foxglove::FRAME_TRANSFORM, json!({"yaw": yaw()}))
+    }
+    /// `foxglove.CompressedImage`.
+    pub fn compressed_image() -> Value {
+        extend(foxglove::COMPRESSED_IMAGE, json!({}))
+    }
+    /// `foxglove.Grid`.
+    pub fn grid() -> Value {
+        extend(foxglove::GRID, json!({}))
+    }
+    /// `rfidbot.TagReads`: one RFID read cycle.
+    pub fn tag_reads() -> Value {
+        object(
+            "rfidbot.TagReads",
+            "All tags seen in one RFID read cycle",
+            json!({
+            "timestamp": time(),
+            "reads": {"type": "array", "items": {"type": "object", "properties": {
+                "epc": {"type": "string", "description": "EPC, hexadecimal"},
+                "rssi_dbm": {"type": "integer"}, "antenna": {"type": "integer"},
+                "frequency_khz": {"type": ["integer", "null"]}, "read_count": {"type": "integer"}}}}}),
+        )
+    }
+    /// `rfidbot.RobotState`: bumpers, wheel drops, cliffs, battery, OI mode.
+    pub fn robot_state() -> Value {
+        let flags = |names: &[&str]| {
+            let props: serde_json::Map<String, Value> =
+                names.iter().map(|n| (n.to_string(), json!({"type": "boolean"}))).collect();
+            json!({"type": "object", "properties": props})
+        };
+        object(
+            "rfidbot.RobotState",
+            "The base's own sensors",
+            json!({
+            "timestamp": time(),
+            "bumps": flags(&["left", "right"]),
+            "wheel_drops": flags(&["left", "right", "caster"]),
+            "cliffs": flags(&["left", "front_left", "front_right", "right"]),
+            "battery": {"type": "object", "properties": {
+                "voltage_mv": {"type": "integer"}, "current_ma": {"type": "integer"},
+                "temperature_c": {"type": "integer"}, "charge_mah": {"type": "integer"},
+                "capacity_mah": {"type": "integer"}}},
+            "oi_mode": {"type": "string", "enum": ["off", "passive", "safe", "full"]}}),
+        )
+    }
+    /// `rfidbot.VelocityCommand`.
+    pub fn velocity_command() -> Value {
+        object(
+            "rfidbot.VelocityCommand",
+            "A velocity command for a differential drive",
+            json!({
+            "timestamp": time(), "linear": {"type": "number", "description": "m/s"},
+            "angular": {"type": "number", "description": "rad/s, counter-clockwise"}}),
+        )
+    }
+    /// `rfidbot.GroundTruthTags`: every tag of a simulated world.
+    pub fn ground_truth_tags() -> Value {
+        object(
+            "rfidbot.GroundTruthTags",
+            "True tag positions from the simulator",
+            json!({
+            "timestamp": time(),
+            "tags": {"type": "array", "items": {"type": "object", "properties": {
+                "epc": {"type": "string"}, "x": {"type": "number"}, "y": {"type": "number"},
+                "z": {"type": "number"}, "facing": {"type": "number"}}}}}),
+        )
+    }
+}
+
+/// Which schema a record is written with.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
+enum Schema {
+    LaserScan,
+    PoseInFrame,
+    FrameTransform,
+    CompressedImage,
+    Grid,
+    TagReads,
+    RobotState,
+    VelocityCommand,
+    GroundTruthTags,
+}
+
+impl Schema {
+    fn of(message: &Message) -> Schema {
+        match message {
+            Message::Scan(_) => Schema::LaserScan,
+            Message::Odometry(_) | Message::Pose(_) => Schema::PoseInFrame,
+            Message::Transform(_) => Schema::FrameTransform,
+            Message::CameraFrame(_) => Schema::CompressedImage,
+            Message::Grid(_) => Schema::Grid,
+            Message::TagReads(_) => Schema::TagReads,
+            Message::RobotState(_) => Schema::RobotState,
+            Message::VelocityCommand(_) => Schema::VelocityCommand,
+            Message::GroundTruthTags(_) => Schema::GroundTruthTags,
+        }
+    }
+
+    fn definition(self) -> Value {
+        match self {
+            Schema::LaserScan => schemas::laser_scan(),
+            Schema::PoseInFrame => schemas::pose_in_frame(),
+            Schema::FrameTransform => schemas::frame_transform(),
+            Schema::CompressedImage => schemas::compressed_image(),
+            Schema::Grid => schemas::grid(),
+            Schema::TagReads => schemas::tag_reads(),
+            Schema::RobotState => schemas::robot_state(),
+            Schema::VelocityCommand => schemas::velocity_command(),
+            Schema::GroundTruthTags => schemas::ground_truth_tags(),
+        }
+    }
+
+    fn name(self) -> String {
+        self.definition()["title"].as_str().unwrap_or_default().to_owned()
+    }
+}
+
+/// Encodes one record's message as its schema's JSON.
+fn encode(record: &Record) -> Result<Vec<u8>, serde_json::Error> {
+    let timestamp = Stamp::from(record.time);
+    match &record.message {
+        Message::Scan(s) => serde_json::to_vec(&FgLaserScan {
+            timestamp,
+            frame_id: LASER_FRAME.into(),
+            pose: Pose2::default().into(),
+            start_angle: s.angle_min,
+            end_angle: s.angle_max(),
+            ranges: s.ranges.iter().map(|r| r.is_finite().then_some(*r)).collect(),
+            intensities: s.intensities.iter().flatten().map(|v| v.is_finite().then_some(*v)).collect(),
+            angle_increment: Some(s.angle_increment),
+            range_min: Some(s.range_min),
+            range_max: Some(s.range_max),
+            odom: s.odom,
+            logged_pose: s.pose,
+        }),
+        Message::Odometry(o) => serde_json::to_vec(&FgPoseInFrame {
+            timestamp,
+            frame_id: ODOM_FRAME.into(),
+            pose: o.pose.into(),
+            velocity: Some(Velocity { vx: o.vx, vy: o.vy, omega: o.omega }),
+            stall: o.stall,
+        }),
+        Message::Pose(p) => serde_json::to_vec(&FgPoseInFrame {
+            timestamp,
+            frame_id: p.frame_id.clone(),
+            pose: p.pose.into(),
+            velocity: None,
+            stall: false,
+        }),
+        Message::Transform(t) => {
+            let FgPose { position, orientation, yaw } = t.pose.into();
+            serde_json::to_vec(&FgFrameTransform {
+                timestamp,
+                parent_frame_id: t.parent.clone(),
+                child_frame_id: t.child.clone(),
+                translation: position,
+                rotation: orientation,
+                yaw,
+            })
+        }
+        Message::CameraFrame(c) => serde_json::to_vec(&FgCompressedImage {
+            timestamp,
+            frame_id: CAMERA_FRAME.into(),
+            data: BASE64.encode(&c.data),
+            format: c.format.clone(),
+        }),
+        Message::Grid(g) => serde_json::to_vec(&FgGrid {
+            timestamp,
+            frame_id: MAP_FRAME.into(),
+            pose: g.origin.into(),
+            column_count: g.width,
+            cell_size: Vec2 { x: g.resolution, y: g.resolution },
+            row_stride: g.width,
+            cell_stride: 1,
+            fields: vec![FgGridField { name: "occupancy".into(), offset: 0, r#type: 2 }],
+            data: BASE64.encode(g.data.iter().map(|&v| v as u8).collect::<Vec<u8>>()),
+        }),
+        Message::TagReads(m) => serde_json::to_vec(&Own { timestamp, body: m }),
+        Message::RobotState(m) => serde_json::to_vec(&Own { timestamp, body: m }),
+        Message::VelocityCommand(m) => serde_json::to_vec(&Own { timestamp, body: m }),
+        Message::GroundTruthTags(m) => serde_json::to_vec(&Own { timestamp, body: m }),
+    }
+}
+
+/// Decodes a message of a known schema; `Ok(None)` for schemas rfidbot does not know.
+fn decode(schema: &str, data: &[u8]) -> Result<Option<Message>, String> {
+    fn json<T: for<'de> Deserialize<'de>>(data: &[u8]) -> Result<T, String> {
+        serde_json::from_slice(data).map_err(|e| format!("JSON does not fit the schema: {e}"))
+    }
+    let message = match schema {
+        "foxglove.LaserScan" => {
+            let s: FgLaserScan = json(data)?;
+            let n = s.ranges.len();
+            let increment = s.angle_increment.unwrap_or(if n > 1 {
+                (s.end_angle - s.start_angle) / (n - 1) as f64
+            } else {
+                0.0
+            });
+            Message::Scan(LaserScan {
+                angle_min: s.start_angle,
+                angle_increment: increment,
+                range_min: s.range_min.unwrap_or(0.0),
+                range_max: s.range_max.unwrap_or(f32::INFINITY),
+                ranges: s.ranges.into_iter().map(|r| r.unwrap_or(f32::NAN)).collect(),
+                intensities: (!s.intensities.is_empty())
+                    .then(|| s.intensities.into_iter().map(|v| v.unwrap_or(f32::NAN)).collect()),
+                odom: s.odom,
+                pose: s.logged_pose,
+            })
+        }
+        "foxglove.PoseInFrame" => {
+            let p: FgPoseInFrame = json(data)?;
+            match p.velocity {
+                Some(v) => Message::Odometry(Odometry {
+                    pose: p.pose.pose2(),
+                    vx: v.vx,
+                    vy: v.vy,
+                    omega: v.omega,
+                    stall: p.stall,
+                }),
+                None => Message::Pose(PoseStamped { frame_id: p.frame_id, pose: p.pose.pose2() }),
+            }
+        }
+        "foxglove.FrameTransform" => {
+            let t: FgFrameTransform = json(data)?;
+            let pose = FgPose { position: t.translation, orientation: t.rotation, yaw: t.yaw }.pose2();
+            Message::Transform(Transform { parent: t.parent_frame_id, child: t.child_frame_id, pose })
+        }
+        "foxglove.CompressedImage" => {
+            let c: FgCompressedImage = json(data)?;
+            let data = BASE64.decode(&c.data).map_err(|e| format!("image data is not base64: {e}"))?;
+            Message::CameraFrame(CameraFrame { format: c.format, data })
+        }
+        "foxglove.Grid" => {
+            let g: FgGrid = json(data)?;
+            let [field] = &g.fields[..] else {
+                return Err(format!("a grid with {} fields is not an occupancy grid", g.fields.len()));
+            };
+            if !matches!(field.r#type, 1 | 2) || g.cell_stride != 1 || g.row_stride != g.column_count {
+                return Err("only grids of one 8-bit cell per byte, rows packed, are occupancy grids".into());
+            }
+            let bytes = BASE64.decode(&g.data).map_err(|e| format!("grid data is not base64: {e}"))?;
+            let width = g.column_count;
+            if width == 0 || bytes.len() % width as usize != 0 {
+                return Err(format!("{} cells do not fill rows of {width}", bytes.len()));
+            }
+            Message::Grid(OccupancyGrid {
+                resolution: g.cell_size.x,
+                width,
+                height: (bytes.len() / width as usize) as u32,
+                origin: g.pose.pose2(),
+                data: bytes.into_iter().map(|b| b as i8).collect(),
+            })
+        }
+        "rfidbot.TagReads" => Message::TagReads(json::<Own<TagReads>>(data)?.body),
+        "rfidbot.RobotState" => Message::RobotState(json::<Own<RobotState>>(data)?.body),
+        "rfidbot.VelocityCommand" => Message::VelocityCommand(json::<Own<VelocityCommand>>(data)?.body),
+        "rfidbot.GroundTruthTags" => Message::GroundTruthTags(json::<Own<GroundTruthTags>>(data)?.body),
+        _ => return Ok(None),
+    };
+    Ok(Some(message))
+}
+
+/// Why a record could not be recorded.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The MCAP writer failed (usually the file's I/O).
+    #[error("MCAP: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// MCAP times are unsigned nanoseconds since the epoch.
+    #[error("a record at {0} s is before the epoch; MCAP cannot hold it")]
+    BeforeEpoch(Time),
+    /// The message could not be encoded.
+    #[error("JSON: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
+/// Writes records to an MCAP file as they come: one channel per topic, zstd-compressed
+/// chunks. [`McapRecorder::flush`] closes the current chunk so a reader gets everything written
+/// so far even if the process dies; [`McapRecorder::finish`] writes the summary.
+pub struct McapRecorder<W: Write + Seek> {
+    writer: mcap::Writer<W>,
+    schemas: HashMap<Schema, u16>,
+    channels: HashMap<(String, Schema), u16>,
+    sequence: u32,
+}
+
+impl<W: Write + Seek> McapRecorder<W> {
+    /// Starts an MCAP file on `w`.
+    pub fn new(w: W) -> Result<Self, RecordError> {
+        let writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("")
+            .library(concat!("rfidbot ", env!("CARGO_PKG_VERSION")))
+            .chunk_size(Some(256 * 1024))
+            .create(w)?;
+        Ok(McapRecorder { writer, schemas: HashMap::new(), channels: HashMap::new(), sequence: 0 })
+    }
+
+    /// Writes one record.
+    pub fn write(&mut self, record: &Record) -> Result<(), RecordError> {
+        let log_time =
+            u64::try_from(record.time.nanos()).map_err(|_| RecordError::BeforeEpoch(record.time))?;
+        let schema = Schema::of(&record.message);
+        let key = (record.topic.clone(), schema);
+        let channel_id = match self.channels.get(&key) {
+            Some(&id) => id,
+            None => {
+                let schema_id = match self.schemas.get(&schema) {
+                    Some(&id) => id,
+                    None => {
+                        let text = serde_json::to_vec(&schema.definition())?;
+                        let id = self.writer.add_schema(&schema.name(), "jsonschema", &text)?;
+                        self.schemas.insert(schema, id);
+                        id
+                    }
+                };
+                let id = self.writer.add_channel(schema_id, &record.topic, "json", &BTreeMap::new())?;
+                self.channels.insert(key, id);
+                id
+            }
+        };
+        let data = encode(record)?;
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: self.sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        self.writer.write_to_known_channel(&header, &data)?;
+        Ok(())
+    }
+
+    /// Ends the current chunk and flushes it to the file.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.writer.flush()?;
+        Ok(())
+    }
+
+    /// Writes the summary and returns the underlying writer.
+    pub fn finish(mut self) -> Result<W, RecordError> {
+        self.writer.finish()?;
+        Ok(self.writer.into_inner())
+    }
+}
+
+/// The `/tf` record `odom → base_link` for an odometry record.
+pub(crate) fn tf_for(record: &Record) -> Option<Record> {
+    match &record.message {
+        Message::Odometry(o) if record.topic == topics::ODOM => Some(Record::new(
+            record.time,
+            topics::TF,
+            Message::Transform(Transform {
+                parent: ODOM_FRAME.into(),
+                child: BASE_FRAME.into(),
+                pose: o.pose,
+            }),
+        )),
+        _ => None,
+    }
+}
+
+pub(crate) fn read(source: &str, bytes: &[u8], options: ReadOptions) -> Result<Log, ReadError> {
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(ReadError::Format {
+            source_name: source.into(),
+            message: "not an MCAP file (no MCAP magic at the start)".into(),
+        });
+    }
+    // Drive the sans-IO reader over the bytes ourselves so a damaged length field cannot make
+    // it allocate more than the limit (a record is never far larger than the file it is in).
+    let limit = (bytes.len().saturating_mul(16)).clamp(16 << 20, 1 << 30);
+    let mut reader = mcap::sans_io::MessageReader::new_with_options(
+        mcap::sans_io::LinearReaderOptions::default()
+            .with_skip_end_magic(true)
+            .with_validate_chunk_crcs(true)
+            .with_record_length_limit(limit),
+    );
+    let mut rest = bytes;
+    let mut log = Log::default();
+    let mut index = 0usize;
+    while let Some(event) = reader.next_event() {
+        let message = match event {
+            Ok(mcap::sans_io::MessageReadEvent::ReadRequest(need)) => {
+                let n = need.min(rest.len());
+                reader.insert(n).copy_from_slice(&rest[..n]);
+                reader.notify_read(n);
+                rest = &rest[n..];
+                continue;
+            }
+            Ok(mcap::sans_io::MessageReadEvent::Message(m)) => m,
+            Err(e) => {
+                let at = bytes.len() - rest.len();
+                log.report.damage = Some(format!("damaged after {index} messages (near byte {at}): {e}"));
+                break;
+            }
+        };
+        index += 1;
+        let topic = message.channel.topic.clone();
+        let Some(schema) = message.channel.schema.as_ref() else {
+            log.report.skip(format!("mcap channel {topic} without a schema"));
+            continue;
+        };
+        if message.channel.message_encoding != "json" {
+            log.report.skip(format!("mcap {} messages on {topic}", message.channel.message_encoding));
+            continue;
+        }
+        let time = Time::from_nanos(i64::try_from(message.log_time).unwrap_or(i64::MAX));
+        match decode(&schema.name, &message.data) {
+            Ok(Some(m)) => log.records.push(Record::new(time, topic, m)),
+            Ok(None) => log.report.skip(format!("mcap schema {} on {topic}", schema.name)),
+            Err(e) => {
+                let error = ReadError::Binary {
+                    source_name: source.into(),
+                    place: format!("message {index} on {topic}"),
+                    message: e,
+                };
+                if !options.lenient {
+                    return Err(error);
+                }
+                log.report.bad += 1;
+                log.report.first_bad.get_or_insert(error);
+            }
+        }
+    }
+    Ok(log)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Cursor;
+
+    fn sample() -> Vec<Record> {
+        let t = Time::from_nanos(1_245_349_397_275_000_000);
+        vec![
+            Record::new(
+                t,
+                topics::SCAN,
+                Message::Scan(LaserScan {
+                    angle_min: -1.5,
+                    angle_increment: 0.5,
+                    range_min: 0.02,
+                    range_max: 5.6,
+                    ranges: vec![1.0, 2.0, 0.0, 5.6, 3.25, 1.5, 0.5],
+                    intensities: None,
+                    odom: None,
+                    pose: None,
+                }),
+            ),
+            Record::new(
+                t,
+                topics::ODOM,
+                Message::Odometry(Odometry {
+                    pose: Pose2::new(1.0, 2.0, 0.5),
+                    vx: 0.2,
+                    vy: 0.0,
+                    omega: 0.1,
+                    stall: false,
+                }),
+            ),
+        ]
+    }
+
+    fn write_all(records: &[Record]) -> Vec<u8> {
+        let mut rec = McapRecorder::new(Cursor::new(Vec::new())).unwrap();
+        for r in records {
+            rec.write(r).unwrap();
+        }
+        rec.finish().unwrap().into_inner()
+    }
+
+    #[test]
+    fn writes_foxglove_schema_names_and_reads_back() {
+        let bytes = write_all(&sample());
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let mut names: Vec<_> =
+            summary.schemas.values().map(|s| (s.name.clone(), s.encoding.clone())).collect();
+        names.sort();
+        assert_eq!(
+            names,
+            vec![
+                ("foxglove.LaserScan".to_string(), "jsonschema".to_string()),
+                ("foxglove.PoseInFrame".to_string(), "jsonschema".to_string())
+            ]
+        );
+        let log = read("x.mcap", &bytes, ReadOptions::default()).unwrap();
+        assert_eq!(log.records, sample());
+        assert!(log.report.damage.is_none());
+    }
+
+    #[test]
+    fn scan_json_is_what_foxglove_expects() {
+        let json: Value = serde_json::from_slice(&encode(&sample()[0]).unwrap()).unwrap();
+        assert_eq!(json["timestamp"]["sec"], 1_245_349_397);
+        assert_eq!(json["timestamp"]["nsec"], 275_000_000);
+        assert_eq!(json["start_angle"], -1.5);
+        assert_eq!(json["end_angle"], 1.5);
+        assert_eq!(json["ranges"][1], 2.0);
+        assert_eq!(json["pose"]["orientation"]["w"], 1.0);
+    }
+
+    #[test]
+    fn a_file_cut_short_reads_up_to_the_damage() {
+        let mut rec = McapRecorder::new(Cursor::new(Vec::new())).unwrap();
+        let records: Vec<Record> = (0..50)
+            .map(|i| {
+                let mut r = sample()[1].clone();
+                r.time = Time::from_nanos(1_000_000_000 * (i + 1));
+                r
+            })
+            .collect();
+        for (i, r) in records.iter().enumerate() {
+            rec.write(r).unwrap();
+            if i == 29 {
+                rec.flush().unwrap();
+            }
+        }
+        rec.flush().unwrap();
+        let full = rec.finish().unwrap().into_inner();
+        let log = read("x", &full, ReadOptions::default()).unwrap();
+        assert_eq!(log.records.len(), 50);
+        // Every cut reads a prefix of what was written; a cut inside the second chunk keeps the
+        // first chunk's 30 messages.
+        let mut counts = std::collections::BTreeSet::new();
+        for len in (8..full.len()).step_by(11) {
+            let log = read("x", &full[..len], ReadOptions::default()).unwrap();
+            assert_eq!(log.records, records[..log.records.len()], "cut at {len}");
+            counts.insert(log.records.len());
+        }
+        assert!(counts.contains(&30), "{counts:?}");
+    }
+
+    /// A small JSON-schema checker covering what the Foxglove schemas use: `type`,
+    /// `properties`, `required`, `items`, `minimum`, `maximum`, `oneOf` of `const`s, `enum`.
+    fn conforms(schema: &Value, value: &Value, path: &str) -> Result<(), String> {
+        if let Some(t) = schema.get("type") {
+            let types: Vec<&str> = match t {
+                Value::String(s) => vec![s.as_str()],
+                Value::Array(a) => a.iter().filter_map(Value::as_str).collect(),
+                _ => vec![],
+            };
+            let ok = types.iter().any(|t| match *t {
+                "object" => value.is_object(),
+                "array" => value.is_array(),
+                "string" => value.is_string(),
+                "number" => value.is_number(),
+                "integer" => value.is_i64() || value.is_u64(),
+                "boolean" => value.is_boolean(),
+                "null" => value.is_null(),
+                _ => false,
+            });
+            if !ok {
+                return Err(format!("{path}: {value} is not {types:?}"));
+            }
+        }
+        if let Some(min) = schema.get("minimum").and_then(Value::as_f64)
+            && value.as_f64().is_some_and(|v| v < min)
+        {
+            return Err(format!("{path}: {value} < {min}"));
+        }
+        if let Some(max) = schema.get("maximum").and_then(Value::as_f64)
+            && value.as_f64().is_some_and(|v| v > max)
+        {
+            return Err(format!("{path}: {value} > {max}"));
+        }
+        if let Some(options) = schema.get("oneOf").and_then(Value::as_array)
+            && !options.iter().any(|o| o.get("const") == Some(value))
+        {
+            return Err(format!("{path}: {value} is none of the allowed values"));
+        }
+        if let Some(options) = schema.get("enum").and_then(Value::as_array)
+            && !options.contains(value)
+        {
+            return Err(format!("{path}: {value} is not in the enum"));
+        }
+        for name in schema.get("required").and_then(Value::as_array).into_iter().flatten() {
+            let name = name.as_str().unwrap_or_default();
+            if value.get(name).is_none() {
+                return Err(format!("{path}: required property {name} is missing"));
+            }
+        }
+        if let (Some(props), Some(obj)) =
+            (schema.get("properties").and_then(Value::as_object), value.as_object())
+        {
+            for (k, v) in obj {
+                if let Some(sub) = props.get(k) {
+                    conforms(sub, v, &format!("{path}.{k}"))?;
+                }
+            }
+        }
+        if let (Some(items), Some(arr)) = (schema.get("items"), value.as_array()) {
+            for (i, v) in arr.iter().enumerate() {
+                conforms(items, v, &format!("{path}[{i}]"))?;
+            }
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn every_message_conforms_to_foxglove_and_own_schemas() {
+        use rfidbot_msgs::*;
+        let t = Time::from_nanos(1_700_000_000_123_456_789);
+        let epc: Epc = "300833b2ddd9014000000001".parse().unwrap();
+        let messages = vec![
+            sample()[0].message.clone(),
+            sample()[1].message.clone(),
+            Message::Pose(PoseStamped { frame_id: "map".into(), pose: Pose2::new(1.0, 2.0, 3.0) }),
+            Message::Transform(Transform {
+                parent: "odom".into(),
+                child: "base_link".into(),
+                pose: Pose2::new(1.0, 0.0, -1.0),
+            }),
+            Message::CameraFrame(CameraFrame { format: "jpeg".into(), data: vec![0xff, 0xd8, 0xff, 0xd9] }),
+            Message::Grid(OccupancyGrid {
+                resolution: 0.05,
+                width: 2,
+                height: 2,
+                origin: Pose2::default(),
+                data: vec![-1, 0, 100, 50],
+            }),
+            Message::TagReads(TagReads {
+                reads: vec![TagRead {
+                    epc: epc.clone(),
+                    rssi_dbm: -61,
+                    antenna: 1,
+                    frequency_khz: Some(915_250),
+                    read_count: 3,
+                }],
+            }),
+            Message::RobotState(RobotState::default()),
+            Message::VelocityCommand(VelocityCommand { linear: 0.2, angular: -0.1 }),
+            Message::GroundTruthTags(GroundTruthTags {
+                tags: vec![TagTruth { epc, x: 1.0, y: 2.0, z: 0.5, facing: 0.0 }],
+            }),
+        ];
+        for message in messages {
+            let schema = Schema::of(&message);
+            let json: Value =
+                serde_json::from_slice(&encode(&Record::new(t, "/x", message)).unwrap()).unwrap();
+            let official = match schema {
+                Schema::LaserScan => Some(schemas::foxglove::LASER_SCAN),
+                Schema::PoseInFrame => Some(schemas::foxglove::POSE_IN_FRAME),
+                Schema::FrameTransform => Some(schemas::foxglove::FRAME_TRANSFORM),
+                Schema::CompressedImage => Some(schemas::foxglove::COMPRESSED_IMAGE),
+                Schema::Grid => Some(schemas::foxglove::GRID),
+                _ => None,
+            };
+            if let Some(text) = official {
+                let official: Value = serde_json::from_str(text).unwrap();
+                assert_eq!(official["title"].as_str().unwrap(), schema.name());
+                conforms(&official, &json, &schema.name()).unwrap();
+            }
+            conforms(&schema.definition(), &json, &schema.name()).unwrap();
+        }
+    }
+
+    #[test]
+    fn the_checker_catches_a_missing_field() {
+        let official: Value = serde_json::from_str(schemas::foxglove::LASER_SCAN).unwrap();
+        let mut json: Value = serde_json::from_slice(&encode(&sample()[0]).unwrap()).unwrap();
+        json.as_object_mut().unwrap().remove("intensities");
+        assert!(conforms(&official, &json, "scan").unwrap_err().contains("intensities"));
+    }
+
+    #[test]
+    fn not_mcap_is_a_format_error() {
+        let err = read("a.mcap", b"hello", ReadOptions::default()).unwrap_err().to_string();
+        assert_eq!(err, "a.mcap: not an MCAP file (no MCAP magic at the start)");
+    }
+}

@@ -1,0 +1,139 @@
+//! End-to-end tests: run the `rfidbot` binary the way a user would.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn rfidbot(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rfidbot")).args(args).output().expect("rfidbot runs")
+}
+
+fn repo(path: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(path).display().to_string()
+}
+
+fn shared(name: &str) -> Option<String> {
+    let p = PathBuf::from(repo("../shared/datasets/intel")).join(name);
+    p.exists().then(|| p.display().to_string())
+}
+
+fn text(out: &[u8]) -> String {
+    String::from_utf8_lossy(out).into_owned()
+}
+
+#[track_caller]
+fn ok(args: &[&str]) -> (String, String) {
+    let out = rfidbot(args);
+    assert!(out.status.success(), "rfidbot {args:?} failed:\n{}", text(&out.stderr));
+    (text(&out.stdout), text(&out.stderr))
+}
+
+#[test]
+fn player_and_rfid_logs_merge_into_one_mcap() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("run.mcap").display().to_string();
+    let (_, err) =
+        ok(&["convert", &repo("fixtures/report/rawdata.log"), &repo("fixtures/report/rfidtags.log"), &mcap]);
+    assert!(err.contains("read 41 records") && err.contains("read 60 records"), "{err}");
+    assert!(err.contains("skipped 1 × player camera type 1 subtype 1"), "{err}");
+    let (info, _) = ok(&["info", &mcap]);
+    assert!(
+        info.contains("/scan")
+            && info.contains("/odom")
+            && info.contains("/rfid/reads")
+            && info.contains("/tf"),
+        "{info}"
+    );
+    assert!(info.contains("mcap, 122 records"), "{info}");
+    let (tags, _) = ok(&["tags", &mcap]);
+    let lines: Vec<&str> = tags.lines().collect();
+    assert!(lines[1].contains("00000000000000000000001144"), "{tags}");
+    assert!(lines[2].trim_start().starts_with("1  000000000000000000000000001170"), "{tags}");
+    assert_eq!(lines.last(), Some(&"5 tags"));
+}
+
+#[test]
+fn tags_lists_the_report_log_in_first_seen_order() {
+    let (out, _) = ok(&["tags", "--json", &repo("fixtures/report/rfidtags.log")]);
+    let rows: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let epcs: Vec<&str> = rows.as_array().unwrap().iter().map(|r| r["epc"].as_str().unwrap()).collect();
+    assert_eq!(
+        epcs,
+        [
+            "00000000000000000000001144",
+            "000000000000000000000000001170",
+            "00000000000000000000001141",
+            "00000000000000000000000001150",
+            "0000000000000000000000114d"
+        ]
+    );
+    assert_eq!(rows[0]["max_rssi"], 100);
+    assert_eq!(rows[0]["reads"], 13);
+}
+
+#[test]
+fn carmen_converts_to_mcap_tum_and_back() {
+    let Some(drift) = shared("intel-drift.clf.gz") else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("d.mcap").display().to_string();
+    let tum = dir.path().join("d.tum").display().to_string();
+    let clf = dir.path().join("d.clf").display().to_string();
+    ok(&["convert", &drift, &mcap]);
+    let (_, err) = ok(&["convert", &mcap, &tum]);
+    assert!(err.contains("trajectory from /odom"), "{err}");
+    let traj = std::fs::read_to_string(&tum).unwrap();
+    assert_eq!(traj.lines().count(), 910);
+    assert!(traj.starts_with("976052890.244 0 0 0 0 0 0 1\n"), "{}", &traj[..80]);
+    ok(&["convert", "--no-tf", &mcap, &clf]);
+    let (info, _) = ok(&["info", &clf]);
+    assert!(info.contains("carmen, 1820 records"), "{info}");
+    assert!(info.contains("976052890.244 .. 976055541.107"), "{info}");
+}
+
+#[test]
+fn info_describes_the_corrected_intel_log() {
+    let Some(log) = shared("intel-corrected.log.gz") else { return };
+    let (out, _) = ok(&["info", &log]);
+    assert!(out.contains("carmen, 15451 records"), "{out}");
+    assert!(out.contains("skipped 910 × carmen NEFF"), "{out}");
+}
+
+#[test]
+fn bad_input_names_file_and_line_and_exits_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.log");
+    std::fs::write(&bad, "1245349416.451 16777343 6665 position2d 00 001 001 +01.155 -00.971 -1.736\n1.0 1 1 position2d 00 001 001 x 0 0\n").unwrap();
+    let out = rfidbot(&["info", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = text(&out.stderr);
+    assert!(err.contains("bad.log:2: expected x as field 8, found \"x\""), "{err}");
+    let (info, err) = ok(&["info", "--lenient", bad.to_str().unwrap()]);
+    assert!(info.contains("1 records") && err.contains("skipped 1 bad line"), "{info}\n{err}");
+}
+
+#[test]
+fn usage_errors_exit_2_and_missing_files_exit_1() {
+    assert_eq!(rfidbot(&["convert", "only-one"]).status.code(), Some(2));
+    assert_eq!(rfidbot(&["info", "--from", "nonsense", "x"]).status.code(), Some(2));
+    let out = rfidbot(&["info", "/nonexistent/file.mcap"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("/nonexistent/file.mcap"));
+    let dir = tempfile::tempdir().unwrap();
+    let out = rfidbot(&[
+        "convert",
+        &repo("fixtures/report/rawdata.log"),
+        dir.path().join("x.unknown").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("--to"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn a_format_that_cannot_hold_a_topic_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("tags.player").display().to_string();
+    let res = rfidbot(&["convert", &repo("fixtures/report/rfidtags.log"), &out]);
+    assert_eq!(res.status.code(), Some(1));
+    let err = text(&res.stderr);
+    assert!(err.contains("a player log can hold none of the 60 records (topics /rfid/reads)"), "{err}");
+    assert!(!Path::new(&out).exists());
+}
