@@ -137,3 +137,60 @@ fn a_format_that_cannot_hold_a_topic_says_so() {
     assert!(err.contains("a player log can hold none of the 60 records (topics /rfid/reads)"), "{err}");
     assert!(!Path::new(&out).exists());
 }
+
+#[test]
+fn sim_writes_a_log_with_ground_truth_and_the_same_bytes_for_the_same_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.mcap").display().to_string();
+    let b = dir.path().join("b.mcap").display().to_string();
+    let (out, _) = ok(&["sim", "seed-test1", "-o", &a, "--duration", "6", "--seed", "3", "-q"]);
+    assert!(out.contains("simulated 6.0 s of seed-test1"), "{out}");
+    ok(&["sim", "seed-test1", "-o", &b, "--duration", "6", "--seed", "3", "-q"]);
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    let (info, _) = ok(&["info", &a]);
+    for topic in [
+        "/scan",
+        "/odom",
+        "/tf",
+        "/robot/state",
+        "/rfid/reads",
+        "/cmd_vel",
+        "/ground_truth/pose",
+        "/ground_truth/tags",
+    ] {
+        assert!(info.contains(topic), "{topic} missing:\n{info}");
+    }
+    let rate = |topic: &str| -> f64 {
+        let line = info.lines().find(|l| l.trim_start().starts_with(&format!("{topic} "))).unwrap();
+        line.split_whitespace().rev().nth(1).unwrap().parse().unwrap()
+    };
+    assert!((rate("/scan") - 10.0).abs() < 0.1, "{info}");
+    assert!((rate("/odom") - 66.67).abs() < 0.1, "{info}");
+    assert!(!dir.path().join("a.mcap.partial").exists());
+}
+
+#[test]
+fn sim_reports_world_file_errors_by_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("bad.toml");
+    std::fs::write(
+        &world,
+        "[[wall]]\npoints = [[0, 0], [4, 0]]\n\n[[wall]]\nmaterial = \"lava\"\npoints = [[0, 1], [4, 1]]\n",
+    )
+    .unwrap();
+    let out = rfidbot(&["sim", world.to_str().unwrap(), "-o", dir.path().join("x.mcap").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = text(&out.stderr);
+    assert!(err.contains("bad.toml:5: unknown variant `lava`"), "{err}");
+    let out = rfidbot(&["sim", "no-such-world", "-o", dir.path().join("x.mcap").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("shipped: seed-test1, seed-test2, seed-test3, hospital"));
+}
+
+#[test]
+fn sim_follows_a_route_for_the_laps_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("loop.mcap").display().to_string();
+    let (out, _) = ok(&["sim", "seed-test3", "-o", &log, "--laps", "1", "-q"]);
+    assert!(out.contains("route done") && out.contains(" 0 bumps"), "{out}");
+}

@@ -155,18 +155,16 @@ pub fn write_bytes(
 }
 
 fn write_mcap(records: &[Record], options: &WriteOptions) -> Result<(Vec<u8>, WriteReport), String> {
-    let mut recorder =
-        mcap_log::McapRecorder::new(std::io::Cursor::new(Vec::new())).map_err(|e| e.to_string())?;
     let derive_tf = options.derive_tf && !records.iter().any(|r| r.topic == rfidbot_msgs::topics::TF);
+    let mut recorder = mcap_log::McapRecorder::new(std::io::Cursor::new(Vec::new()))
+        .map_err(|e| e.to_string())?
+        .derive_tf(derive_tf);
     let mut report = WriteReport::default();
     for record in records {
         recorder
             .write(record)
             .map_err(|e| format!("record at {} s on {}: {e}", record.time, record.topic))?;
         report.written += 1;
-        if let Some(tf) = derive_tf.then(|| mcap_log::tf_for(record)).flatten() {
-            recorder.write(&tf).map_err(|e| e.to_string())?;
-        }
     }
     let bytes = recorder.finish().map_err(|e| e.to_string())?.into_inner();
     Ok((bytes, report))

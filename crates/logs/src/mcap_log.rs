@@ -549,6 +549,7 @@ pub struct McapRecorder<W: Write + Seek> {
     schemas: HashMap<Schema, u16>,
     channels: HashMap<(String, Schema), u16>,
     sequence: u32,
+    derive_tf: bool,
 }
 
 impl<W: Write + Seek> McapRecorder<W> {
@@ -560,11 +561,32 @@ impl<W: Write + Seek> McapRecorder<W> {
             .library(concat!("rfidbot ", env!("CARGO_PKG_VERSION")))
             .chunk_size(Some(256 * 1024))
             .create(w)?;
-        Ok(McapRecorder { writer, schemas: HashMap::new(), channels: HashMap::new(), sequence: 0 })
+        Ok(McapRecorder {
+            writer,
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            sequence: 0,
+            derive_tf: false,
+        })
     }
 
-    /// Writes one record.
+    /// With `on`, every `/odom` record is followed by a `/tf` transform `odom → base_link`, so
+    /// Foxglove's 3D panel can place the scans.
+    pub fn derive_tf(mut self, on: bool) -> Self {
+        self.derive_tf = on;
+        self
+    }
+
+    /// Writes one record (and its derived `/tf`, if enabled).
     pub fn write(&mut self, record: &Record) -> Result<(), RecordError> {
+        self.write_one(record)?;
+        if let Some(tf) = self.derive_tf.then(|| tf_for(record)).flatten() {
+            self.write_one(&tf)?;
+        }
+        Ok(())
+    }
+
+    fn write_one(&mut self, record: &Record) -> Result<(), RecordError> {
         let log_time =
             u64::try_from(record.time.nanos()).map_err(|_| RecordError::BeforeEpoch(record.time))?;
         let schema = Schema::of(&record.message);
@@ -612,7 +634,7 @@ impl<W: Write + Seek> McapRecorder<W> {
 }
 
 /// The `/tf` record `odom → base_link` for an odometry record.
-pub(crate) fn tf_for(record: &Record) -> Option<Record> {
+fn tf_for(record: &Record) -> Option<Record> {
     match &record.message {
         Message::Odometry(o) if record.topic == topics::ODOM => Some(Record::new(
             record.time,

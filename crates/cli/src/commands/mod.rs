@@ -5,6 +5,7 @@ use clap::Subcommand;
 
 mod convert;
 mod info;
+mod sim;
 mod tags;
 
 /// The subcommands.
@@ -13,6 +14,7 @@ pub enum Command {
     Convert(convert::ConvertArgs),
     Tags(tags::TagsArgs),
     Info(info::InfoArgs),
+    Sim(sim::SimArgs),
 }
 
 impl Command {
@@ -22,6 +24,7 @@ impl Command {
             Command::Convert(a) => a.run(),
             Command::Tags(a) => a.run(),
             Command::Info(a) => a.run(),
+            Command::Sim(a) => a.run(),
         }
     }
 }

@@ -1,0 +1,36 @@
+//! The worlds that ship with rfidbot (`fixtures/worlds/`, made by `tools/make_worlds.py`).
+
+/// Names of the shipped worlds.
+pub const NAMES: [&str; 4] = ["seed-test1", "seed-test2", "seed-test3", "hospital"];
+
+/// The text of a shipped world.
+pub fn text(name: &str) -> Option<&'static str> {
+    Some(match name {
+        "seed-test1" => include_str!("../../../fixtures/worlds/seed-test1.toml"),
+        "seed-test2" => include_str!("../../../fixtures/worlds/seed-test2.toml"),
+        "seed-test3" => include_str!("../../../fixtures/worlds/seed-test3.toml"),
+        "hospital" => include_str!("../../../fixtures/worlds/hospital.toml"),
+        _ => return None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::World;
+
+    #[test]
+    fn every_shipped_world_loads_and_has_its_tags() {
+        let tags: Vec<usize> = NAMES.iter().map(|n| World::load(n).unwrap().tags.len()).collect();
+        assert_eq!(tags, vec![5, 10, 16, 40]);
+        let w = World::load("seed-test3").unwrap();
+        assert!(w.walls.iter().any(|w| w.material == crate::Material::Glass));
+        assert_eq!(w.route.as_ref().unwrap().waypoints.len(), 4);
+    }
+
+    #[test]
+    fn unknown_names_list_the_shipped_ones() {
+        let e = World::load("nowhere").unwrap_err().to_string();
+        assert!(e.contains("seed-test1, seed-test2, seed-test3, hospital"), "{e}");
+    }
+}
