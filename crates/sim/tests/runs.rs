@@ -172,3 +172,36 @@ fn glass_lets_the_laser_through_in_seed_test3() {
     let r = scan.ranges[index(90.0)];
     assert!(scan.is_valid(r) && (r - 1.0).abs() < 0.05, "{r}");
 }
+
+#[test]
+fn a_map_server_map_is_a_world() {
+    use rfidbot_gridmap::{GridGeometry, OccupancyMap};
+    // A 6 m × 4 m room: free inside, walls one cell thick around.
+    let g = GridGeometry { resolution: 0.05, width: 120, height: 80, origin_x: -1.0, origin_y: -2.0 };
+    let mut map = OccupancyMap::unknown(g);
+    for row in 0..g.height {
+        for col in 0..g.width {
+            let edge = row == 0 || col == 0 || row == g.height - 1 || col == g.width - 1;
+            map.cells[g.index(col, row)] = if edge { 100 } else { 0 };
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    map.save(dir.path(), "room").unwrap();
+    let world = World::from_file(&dir.path().join("room.yaml")).unwrap();
+    let mut sim = Simulator::new(&world, SimConfig::default());
+    let mut records = Vec::new();
+    sim.step(Default::default(), &mut records);
+    let Some(Message::Scan(scan)) = records.iter().find(|r| r.topic == topics::SCAN).map(|r| &r.message) else {
+        panic!("no scan")
+    };
+    // The laser at x = 0.13 sees the east wall's inner edge at x = 4.95: 4.82 m ahead.
+    let ahead = scan.ranges[340];
+    assert!((ahead - 4.82).abs() < 0.06, "{ahead}");
+    let (_, summary) = {
+        let mut drive = HallwayDrive::default();
+        let options = RunOptions { duration_s: 20.0, give_true_pose: false };
+        let s = run::<()>(&mut sim, &mut drive, &options, &mut |_| Ok(()), &mut |_| {}).unwrap();
+        ((), s)
+    };
+    assert_eq!(summary.bumps, 0);
+}
