@@ -194,3 +194,48 @@ fn sim_follows_a_route_for_the_laps_asked() {
     let (out, _) = ok(&["sim", "seed-test3", "-o", &log, "--laps", "1", "-q"]);
     assert!(out.contains("route done") && out.contains(" 0 bumps"), "{out}");
 }
+
+/// A background `rfidbot mock ...`, stopped with SIGTERM when dropped.
+struct Background(std::process::Child);
+
+impl Drop for Background {
+    fn drop(&mut self) {
+        let _ = Command::new("kill").args(["-TERM", &self.0.id().to_string()]).status();
+        let _ = self.0.wait();
+    }
+}
+
+fn background(args: &[&str], link: &Path) -> Background {
+    let child = Command::new(env!("CARGO_BIN_EXE_rfidbot"))
+        .args(args)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("rfidbot runs");
+    let started = std::time::Instant::now();
+    while !link.exists() {
+        assert!(started.elapsed().as_secs() < 10, "the mock never made {}", link.display());
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    Background(child)
+}
+
+#[test]
+fn probe_m5e_boots_a_mock_reader_and_lists_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rfid");
+    let l = link.to_str().unwrap();
+    let _mock = background(&["mock", "m5e", "--link", l, "--tag", "300833b2ddd9014000000001:-55"], &link);
+    let (out, _) = ok(&["probe", "m5e", l, "--seconds", "1"]);
+    assert!(out.contains("no answer at 230400 baud"), "{out}");
+    assert!(out.contains("reader: M5e"), "{out}");
+    assert!(out.contains("booted the application from the bootloader"), "{out}");
+    assert!(out.contains("300833b2ddd9014000000001"), "{out}");
+    assert!(out.contains("read cycles") && out.contains("0 restarts"), "{out}");
+}
+
+#[test]
+fn probe_m5e_names_a_missing_port() {
+    let out = rfidbot(&["probe", "m5e", "/dev/does-not-exist"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("no such port /dev/does-not-exist"), "{}", text(&out.stderr));
+}

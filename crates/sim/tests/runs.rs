@@ -191,7 +191,8 @@ fn a_map_server_map_is_a_world() {
     let mut sim = Simulator::new(&world, SimConfig::default());
     let mut records = Vec::new();
     sim.step(Default::default(), &mut records);
-    let Some(Message::Scan(scan)) = records.iter().find(|r| r.topic == topics::SCAN).map(|r| &r.message) else {
+    let Some(Message::Scan(scan)) = records.iter().find(|r| r.topic == topics::SCAN).map(|r| &r.message)
+    else {
         panic!("no scan")
     };
     // The laser at x = 0.13 sees the east wall's inner edge at x = 4.95: 4.82 m ahead.

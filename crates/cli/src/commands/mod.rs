@@ -5,6 +5,8 @@ use clap::Subcommand;
 
 mod convert;
 mod info;
+mod mock;
+mod probe;
 mod sim;
 mod tags;
 
@@ -15,6 +17,10 @@ pub enum Command {
     Tags(tags::TagsArgs),
     Info(info::InfoArgs),
     Sim(sim::SimArgs),
+    #[command(subcommand)]
+    Mock(mock::MockCommand),
+    #[command(subcommand)]
+    Probe(probe::ProbeCommand),
 }
 
 impl Command {
@@ -25,6 +31,8 @@ impl Command {
             Command::Tags(a) => a.run(),
             Command::Info(a) => a.run(),
             Command::Sim(a) => a.run(),
+            Command::Mock(a) => a.run(),
+            Command::Probe(a) => a.run(),
         }
     }
 }

@@ -1,0 +1,152 @@
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand};
+use m5e::device::Faults;
+use m5e::mock::{MockConfig, MockReader, TagSource};
+use rfidbot_msgs::Epc;
+use rfidbot_sim::{SimConfig, Simulator, World};
+
+/// Run a simulated device on a pseudo-terminal, for drivers and clients to talk to.
+///
+/// The device speaks the real wire protocol; open the link path as its serial port.
+/// Ctrl-C stops it and removes the link.
+#[derive(Subcommand, Debug)]
+pub enum MockCommand {
+    M5e(MockM5eArgs),
+}
+
+impl MockCommand {
+    pub fn run(self) -> Result<()> {
+        match self {
+            MockCommand::M5e(a) => a.run(),
+        }
+    }
+}
+
+/// Fault options shared by the simulated devices.
+#[derive(Args, Debug, Clone)]
+pub struct FaultArgs {
+    /// Probability that each byte the device sends is corrupted
+    #[arg(long, default_value_t = 0.0, value_name = "P")]
+    corrupt_rate: f64,
+    /// Probability that a reply is not sent
+    #[arg(long, default_value_t = 0.0, value_name = "P")]
+    drop_rate: f64,
+    /// Reboot (into the bootloader) after N commands
+    #[arg(long, value_name = "N")]
+    reboot_after: Option<u64>,
+    /// Stop answering after N commands ...
+    #[arg(long, value_name = "N")]
+    stall_after: Option<u64>,
+    /// ... for this many seconds
+    #[arg(long, default_value_t = 2.0, value_name = "S")]
+    stall_for: f64,
+}
+
+impl FaultArgs {
+    fn faults(&self) -> Result<Faults> {
+        for (name, p) in [("--corrupt-rate", self.corrupt_rate), ("--drop-rate", self.drop_rate)] {
+            if !(0.0..=1.0).contains(&p) {
+                bail!("{name} must be a probability between 0 and 1, not {p}");
+            }
+        }
+        if !(self.stall_for >= 0.0 && self.stall_for.is_finite()) {
+            bail!("--stall-for must be a non-negative number of seconds");
+        }
+        Ok(Faults {
+            corrupt_rate: self.corrupt_rate,
+            drop_rate: self.drop_rate,
+            reboot_after: self.reboot_after,
+            stall_after: self.stall_after,
+            stall_for: Duration::from_secs_f64(self.stall_for),
+        })
+    }
+}
+
+/// A simulated ThingMagic M5e RFID reader.
+///
+/// It starts in its bootloader at 9600 baud (or running at 230400 with --booted), answers only
+/// at its own baud rate, and reports the tags of a simulated world (antenna at the robot's start
+/// pose) or a fixed list.
+///
+/// Examples:
+///   rfidbot mock m5e --link /tmp/rfid --world seed-test1
+///   rfidbot mock m5e --link /tmp/rfid --tag 300833b2ddd9014000000001:-55 --corrupt-rate 0.01
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct MockM5eArgs {
+    /// Where to create the link to the pseudo-terminal
+    #[arg(long, value_name = "PATH")]
+    link: PathBuf,
+    /// Report the tags of this world (shipped name or file)
+    #[arg(long, value_name = "WORLD", conflicts_with = "tag")]
+    world: Option<String>,
+    /// Report this tag in every search: EPC:RSSI (dBm); repeat for more
+    #[arg(long, value_name = "EPC:RSSI")]
+    tag: Vec<String>,
+    /// Seed for faults, noise and the world's RFID model
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Start with the application running at 230400 baud
+    #[arg(long)]
+    booted: bool,
+    #[command(flatten)]
+    faults: FaultArgs,
+}
+
+fn parse_tag(s: &str) -> Result<(Epc, i8)> {
+    let (epc, rssi) = s.split_once(':').with_context(|| format!("--tag {s:?}: expected EPC:RSSI"))?;
+    let epc: Epc = epc.parse().map_err(|e| anyhow::anyhow!("--tag {s:?}: {e}"))?;
+    let rssi: i8 =
+        rssi.parse().with_context(|| format!("--tag {s:?}: RSSI must be a whole number of dBm, -128..0"))?;
+    Ok((epc, rssi))
+}
+
+impl MockM5eArgs {
+    pub fn run(self) -> Result<()> {
+        let source = match &self.world {
+            Some(w) => {
+                let world = World::load(w)?;
+                TagSource::World(Arc::new(Mutex::new(Simulator::new(
+                    &world,
+                    SimConfig { seed: self.seed, ..SimConfig::default() },
+                ))))
+            }
+            None if self.tag.is_empty() => bail!("give the tags to report: --world WORLD or --tag EPC:RSSI"),
+            None => TagSource::Fixed(self.tag.iter().map(|t| parse_tag(t)).collect::<Result<_>>()?),
+        };
+        let config = MockConfig {
+            link: self.link.clone(),
+            source,
+            faults: self.faults.faults()?,
+            seed: self.seed,
+            booted: self.booted,
+        };
+        let mock = MockReader::start(config)
+            .with_context(|| format!("cannot create the link {}", self.link.display()))?;
+        eprintln!(
+            "simulated M5e on {} ({}); Ctrl-C to stop",
+            mock.link().display(),
+            if self.booted { "running at 230400 baud" } else { "bootloader at 9600 baud" }
+        );
+        wait_for_ctrl_c()?;
+        drop(mock);
+        Ok(())
+    }
+}
+
+/// Blocks until SIGINT or SIGTERM.
+pub fn wait_for_ctrl_c() -> Result<()> {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    rt.block_on(async {
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+        tokio::select! {
+            r = tokio::signal::ctrl_c() => r,
+            _ = term.recv() => Ok(()),
+        }
+    })?;
+    Ok(())
+}
