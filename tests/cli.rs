@@ -239,3 +239,51 @@ fn probe_m5e_names_a_missing_port() {
     assert_eq!(out.status.code(), Some(1));
     assert!(text(&out.stderr).contains("no such port /dev/does-not-exist"), "{}", text(&out.stderr));
 }
+
+/// A Python with the third-party clients the tests use: `$RFIDBOT_PYTHON` if set (CI sets one
+/// up), else a virtualenv made here on first use (needs PyPI).
+fn third_party_python() -> PathBuf {
+    static PYTHON: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    PYTHON
+        .get_or_init(|| {
+            if let Ok(p) = std::env::var("RFIDBOT_PYTHON") {
+                return PathBuf::from(p);
+            }
+            let venv = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pyenv");
+            let python = venv.join("bin/python");
+            if !python.exists() {
+                let ok = Command::new("python3")
+                    .args(["-m", "venv"])
+                    .arg(&venv)
+                    .status()
+                    .is_ok_and(|s| s.success());
+                assert!(ok, "python3 -m venv failed");
+            }
+            let installed = Command::new(&python)
+                .args(["-c", "import pyroombaadapter, hokuyolx"])
+                .status()
+                .is_ok_and(|s| s.success());
+            if !installed {
+                let requirements = repo("tests/third_party/requirements.txt");
+                let ok = Command::new(&python)
+                    .args(["-m", "pip", "install", "--quiet", "-r", &requirements])
+                    .status()
+                    .is_ok_and(|s| s.success());
+                assert!(ok, "pip install -r {requirements} failed");
+            }
+            python
+        })
+        .clone()
+}
+
+#[test]
+fn pyroombaadapter_drives_the_simulated_create() {
+    let python = third_party_python();
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("create");
+    let _mock = background(&["mock", "create", "--link", link.to_str().unwrap()], &link);
+    let out =
+        Command::new(&python).arg(repo("tests/third_party/pyroomba_check.py")).arg(&link).output().unwrap();
+    assert!(out.status.success(), "pyroombaadapter failed:\n{}\n{}", text(&out.stdout), text(&out.stderr));
+    assert!(text(&out.stdout).contains("pyroombaadapter: ok"));
+}

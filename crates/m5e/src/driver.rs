@@ -4,15 +4,11 @@
 //! writes, and publishes one `/rfid/reads` record per read cycle, timestamped with the host's
 //! clock when the cycle's last frame arrived. A port that cannot be opened, or that goes away
 //! (unplugged), is reported and retried with backoff; the boot sequence runs again each time.
-//! Blocking port reads happen on a thread of their own, so the actor never blocks the runtime.
 
-use std::io::{Read, Write};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant, SystemTime};
+use std::time::{Duration, Instant};
 
-use rfidbot_msgs::{Message, Record, TagRead, TagReads, Time, topics};
-use serialport::SerialPort;
+use rfidbot_msgs::{Message, Record, TagRead, TagReads, topics};
+use rfidbot_serial::Link;
 use tokio::sync::{mpsc, watch};
 
 use crate::message::TagRecord;
@@ -82,24 +78,6 @@ pub struct DriverStats {
     pub reconnects: u64,
 }
 
-/// Why opening failed, in words a person bringing up hardware can act on.
-pub fn explain_open_error(port: &str, e: &serialport::Error) -> String {
-    match e.kind() {
-        serialport::ErrorKind::NoDevice => format!(
-            "no such port {port} (is the reader plugged in? `ls /dev/serial/by-id` lists serial devices)"
-        ),
-        serialport::ErrorKind::Io(std::io::ErrorKind::NotFound) => {
-            format!(
-                "no such port {port} (is the reader plugged in? `ls /dev/serial/by-id` lists serial devices)"
-            )
-        }
-        serialport::ErrorKind::Io(std::io::ErrorKind::PermissionDenied) => format!(
-            "permission denied on {port} (add yourself to the dialout group: `sudo usermod -aG dialout $USER`, then log in again)"
-        ),
-        _ => format!("{port}: {e}"),
-    }
-}
-
 /// Converts a cycle's tag records into the bus message.
 pub fn reads_message(records: &[TagRecord]) -> TagReads {
     TagReads {
@@ -116,18 +94,6 @@ pub fn reads_message(records: &[TagRecord]) -> TagReads {
     }
 }
 
-fn now_time() -> Time {
-    // Robots boot with wrong clocks: a clock before the epoch reads as 0, never a panic.
-    let nanos = SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_nanos());
-    Time::from_nanos(i64::try_from(nanos).unwrap_or(i64::MAX))
-}
-
-type Port = Box<dyn SerialPort>;
-
-fn open(port: &str, baud: u32) -> Result<Port, serialport::Error> {
-    serialport::new(port, baud).timeout(Duration::from_millis(20)).open()
-}
-
 /// Runs the reader until `shutdown` turns true, sending what happens to `out`. Returns when
 /// shut down or when `out` is closed.
 pub async fn run(config: DriverConfig, out: mpsc::Sender<Output>, mut shutdown: watch::Receiver<bool>) {
@@ -138,21 +104,16 @@ pub async fn run(config: DriverConfig, out: mpsc::Sender<Output>, mut shutdown: 
         if *shutdown.borrow() {
             return;
         }
-        let path = config.port.clone();
-        let baud = config.session.fast_baud;
-        let opened = tokio::task::spawn_blocking(move || open(&path, baud)).await;
-        let port = match opened {
-            Ok(Ok(p)) => p,
-            Ok(Err(e)) => {
-                let reason = explain_open_error(&config.port, &e);
+        let (path, baud) = (config.port.clone(), config.session.fast_baud);
+        let link = match tokio::task::spawn_blocking(move || Link::open(&path, baud)).await {
+            Ok(Ok(link)) => link,
+            Ok(Err(reason)) => {
                 if out
                     .send(Output::Notice(Notice::OpenFailed { port: config.port.clone(), reason }))
                     .await
                     .is_err()
+                    || sleep_or_shutdown(backoff, &mut shutdown).await
                 {
-                    return;
-                }
-                if sleep_or_shutdown(backoff, &mut shutdown).await {
                     return;
                 }
                 backoff = (backoff * 2).min(Duration::from_secs(8));
@@ -165,126 +126,85 @@ pub async fn run(config: DriverConfig, out: mpsc::Sender<Output>, mut shutdown: 
         }
         first = false;
         backoff = config.reopen_backoff;
-        let reason = run_port(&config, port, &out, &mut shutdown, &mut stats).await;
-        match reason {
-            None => return,
-            Some(reason) => {
-                if out.send(Output::Notice(Notice::Disconnected { reason })).await.is_err() {
-                    return;
-                }
-                if sleep_or_shutdown(backoff, &mut shutdown).await {
-                    return;
-                }
-            }
+        let Some(reason) = run_link(&config, link, &out, &mut shutdown, &mut stats).await else { return };
+        if out.send(Output::Notice(Notice::Disconnected { reason })).await.is_err()
+            || sleep_or_shutdown(backoff, &mut shutdown).await
+        {
+            return;
         }
     }
 }
 
-async fn sleep_or_shutdown(d: Duration, shutdown: &mut watch::Receiver<bool>) -> bool {
+/// Sleeps for `d`; true if shutdown was asked for meanwhile.
+pub async fn sleep_or_shutdown(d: Duration, shutdown: &mut watch::Receiver<bool>) -> bool {
     tokio::select! {
         _ = tokio::time::sleep(d) => *shutdown.borrow(),
         _ = shutdown.changed() => true,
     }
 }
 
-/// Runs one session on an open port; `None` on shutdown, else why the port was lost.
-async fn run_port(
+/// Runs one session on an open link; `None` on shutdown (or when the owner went away), else
+/// why the link was lost.
+async fn run_link(
     config: &DriverConfig,
-    mut port: Port,
+    mut link: Link,
     out: &mpsc::Sender<Output>,
     shutdown: &mut watch::Receiver<bool>,
     stats: &mut DriverStats,
 ) -> Option<String> {
-    let mut reader = match port.try_clone() {
-        Ok(r) => r,
-        Err(e) => return Some(format!("cannot read {}: {e}", config.port)),
-    };
-    let (bytes_tx, mut bytes_rx) = mpsc::channel::<Result<Vec<u8>, String>>(64);
-    let stop = Arc::new(AtomicBool::new(false));
-    let stop_reader = stop.clone();
-    let reader_thread = std::thread::spawn(move || {
-        let mut buf = [0u8; 512];
-        while !stop_reader.load(Ordering::Relaxed) {
-            match reader.read(&mut buf) {
-                Ok(0) => {}
-                Ok(n) => {
-                    if bytes_tx.blocking_send(Ok(buf[..n].to_vec())).is_err() {
-                        return;
-                    }
-                }
-                Err(e)
-                    if e.kind() == std::io::ErrorKind::TimedOut
-                        || e.kind() == std::io::ErrorKind::Interrupted => {}
-                Err(e) => {
-                    let _ = bytes_tx.blocking_send(Err(e.to_string()));
-                    return;
-                }
-            }
-        }
-    });
     let mut session = Session::new(config.session.clone(), Instant::now());
-    let result = loop {
-        if let Some(reason) = apply(&mut session, &mut port, config, out, stats).await {
-            break reason;
+    loop {
+        match apply(&mut session, &mut link, config, out, stats).await {
+            Ok(true) => {}
+            Ok(false) => return None,
+            Err(reason) => return Some(reason),
         }
         let deadline = session.poll_timeout().map(tokio::time::Instant::from_std);
         tokio::select! {
-            msg = bytes_rx.recv() => match msg {
-                Some(Ok(bytes)) => session.handle_bytes(&bytes, Instant::now()),
-                Some(Err(e)) => break Some(format!("{} failed: {e}", config.port)),
-                None => break Some(format!("{} closed", config.port)),
+            bytes = link.recv() => match bytes {
+                Ok(bytes) => session.handle_bytes(&bytes, Instant::now()),
+                Err(reason) => return Some(reason),
             },
             _ = async { match deadline { Some(d) => tokio::time::sleep_until(d).await, None => std::future::pending().await } } => {
                 session.handle_timeout(Instant::now());
             }
-            _ = shutdown.changed() => break None,
+            _ = shutdown.changed() => return None,
         }
-    };
-    stop.store(true, Ordering::Relaxed);
-    drop(bytes_rx);
-    let _ = tokio::task::spawn_blocking(move || reader_thread.join()).await;
-    result
+    }
 }
 
-/// Carries out the session's actions; `Some(Some(reason))` if the port failed, `Some(None)` if
-/// the owner went away.
+/// Carries out the session's actions: `Ok(false)` if the owner went away, `Err` if the port
+/// failed.
 async fn apply(
     session: &mut Session,
-    port: &mut Port,
+    link: &mut Link,
     config: &DriverConfig,
     out: &mpsc::Sender<Output>,
     stats: &mut DriverStats,
-) -> Option<Option<String>> {
+) -> Result<bool, String> {
     while let Some(action) = session.poll_action() {
-        match action {
+        let sent = match action {
             Action::SetBaud(b) => {
-                if let Err(e) = port.set_baud_rate(b) {
-                    return Some(Some(format!("cannot set {} to {b} baud: {e}", config.port)));
-                }
-                let _ = port.clear(serialport::ClearBuffer::Input);
+                link.set_baud(b)?;
+                true
             }
             Action::Transmit(bytes) => {
-                if let Err(e) = port.write_all(&bytes).and_then(|_| port.flush()) {
-                    return Some(Some(format!("cannot write to {}: {e}", config.port)));
-                }
+                link.write(&bytes)?;
+                true
             }
             Action::Event(Event::Reads(records)) => {
                 let msg = Message::TagReads(reads_message(&records));
-                if out.send(Output::Record(Record::new(now_time(), config.topic.clone(), msg))).await.is_err()
-                {
-                    return Some(None);
-                }
                 stats.session = session.stats();
-                if out.send(Output::Notice(Notice::Stats(*stats))).await.is_err() {
-                    return Some(None);
-                }
+                out.send(Output::Record(Record::new(rfidbot_serial::now(), config.topic.clone(), msg)))
+                    .await
+                    .is_ok()
+                    && out.send(Output::Notice(Notice::Stats(*stats))).await.is_ok()
             }
-            Action::Event(e) => {
-                if out.send(Output::Notice(Notice::Session(e))).await.is_err() {
-                    return Some(None);
-                }
-            }
+            Action::Event(e) => out.send(Output::Notice(Notice::Session(e))).await.is_ok(),
+        };
+        if !sent {
+            return Ok(false);
         }
     }
-    None
+    Ok(true)
 }

@@ -2,18 +2,16 @@
 //! reader's serial port. The reader hears the host only at its own baud rate, read from the
 //! pseudo-terminal's settings, exactly as a real UART would (or would not).
 
-use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::Duration;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rfidbot_msgs::Epc;
+use rfidbot_serial::PtyLink;
 use rfidbot_sim::Simulator;
-use serialport::{SerialPort, TTYPort};
 
 use crate::device::{Faults, SimulatedReader};
 use crate::message::TagRecord;
@@ -54,14 +52,7 @@ pub struct MockReader {
 impl MockReader {
     /// Creates the pseudo-terminal, links it at `config.link` and starts answering.
     pub fn start(config: MockConfig) -> std::io::Result<MockReader> {
-        let (mut master, slave) = TTYPort::pair().map_err(std::io::Error::other)?;
-        let slave_name =
-            slave.name().ok_or_else(|| std::io::Error::other("the pseudo-terminal has no name"))?;
-        if config.link.symlink_metadata().is_ok() {
-            std::fs::remove_file(&config.link)?;
-        }
-        std::os::unix::fs::symlink(&slave_name, &config.link)?;
-        master.set_timeout(Duration::from_millis(5)).map_err(std::io::Error::other)?;
+        let pty = PtyLink::create(&config.link)?;
         let stop = Arc::new(AtomicBool::new(false));
         let reboot = Arc::new(AtomicBool::new(false));
         let commands = Arc::new(AtomicU64::new(0));
@@ -69,7 +60,7 @@ impl MockReader {
         let link = config.link.clone();
         let thread = std::thread::Builder::new()
             .name("mock-m5e".into())
-            .spawn(move || serve(config, master, slave, stop2, reboot2, commands2))?;
+            .spawn(move || serve(config, pty, stop2, reboot2, commands2))?;
         Ok(MockReader { link, stop, reboot, commands, thread: Some(thread) })
     }
 
@@ -100,8 +91,7 @@ impl Drop for MockReader {
 
 fn serve(
     config: MockConfig,
-    mut master: TTYPort,
-    slave: TTYPort,
+    mut pty: PtyLink,
     stop: Arc<AtomicBool>,
     reboot: Arc<AtomicBool>,
     commands: Arc<AtomicU64>,
@@ -113,29 +103,15 @@ fn serve(
     };
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x5EED);
     let mut buf = [0u8; 512];
-    let link = config.link.clone();
     while !stop.load(Ordering::Relaxed) {
         if reboot.swap(false, Ordering::Relaxed) {
             reader.reboot();
         }
-        let n = match master.read(&mut buf) {
-            Ok(n) => n,
-            Err(e)
-                if e.kind() == std::io::ErrorKind::TimedOut
-                    || e.kind() == std::io::ErrorKind::Interrupted =>
-            {
-                continue;
-            }
-            // No host has the port open: nothing to read yet.
-            Err(_) => {
-                std::thread::sleep(Duration::from_millis(5));
-                continue;
-            }
-        };
+        let n = pty.read(&mut buf);
         if n == 0 {
             continue;
         }
-        let host_baud = slave.baud_rate().unwrap_or(0);
+        let host_baud = pty.host_baud();
         let mut search = |timeout_ms: u16| search(&config.source, timeout_ms, &mut rng);
         let replies = reader.receive(&buf[..n], host_baud, &mut search);
         commands.store(reader.commands(), Ordering::Relaxed);
@@ -143,17 +119,16 @@ fn serve(
             if !reply.delay.is_zero() {
                 std::thread::sleep(reply.delay);
             }
-            if master.write_all(&reply.bytes).is_err() {
+            if pty.write(&reply.bytes).is_err() {
                 break;
             }
         }
         if let Some(stall) = reader.stall_duration() {
             std::thread::sleep(stall);
             // Whatever the host sent meanwhile is lost.
-            let _ = master.clear(serialport::ClearBuffer::Input);
+            pty.discard_input();
         }
     }
-    let _ = std::fs::remove_file(&link);
 }
 
 fn search(source: &TagSource, timeout_ms: u16, rng: &mut ChaCha8Rng) -> Vec<TagRecord> {

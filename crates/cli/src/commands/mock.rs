@@ -16,13 +16,81 @@ use rfidbot_sim::{SimConfig, Simulator, World};
 #[derive(Subcommand, Debug)]
 pub enum MockCommand {
     M5e(MockM5eArgs),
+    Create(MockCreateArgs),
 }
 
 impl MockCommand {
     pub fn run(self) -> Result<()> {
         match self {
             MockCommand::M5e(a) => a.run(),
+            MockCommand::Create(a) => a.run(),
         }
+    }
+}
+
+/// A simulated iRobot Create 1 (Open Interface v2, 57600 baud).
+///
+/// It starts switched on with the OI off, follows the OI's modes (Passive ignores drive
+/// commands; Safe drops to Passive on a wheel drop), answers Sensors and Query List, streams
+/// every 15 ms, and drives a simulated body in WORLD (it bumps into walls); the battery drains.
+///
+/// Example:
+///   rfidbot mock create --link /tmp/create --world seed-test1
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct MockCreateArgs {
+    /// Where to create the link to the pseudo-terminal
+    #[arg(long, value_name = "PATH")]
+    link: PathBuf,
+    /// The world the robot drives in (shipped name or file)
+    #[arg(long, value_name = "WORLD", default_value = "seed-test1")]
+    world: String,
+    /// Seed for the simulator and faults
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Probability that each byte the robot sends is corrupted
+    #[arg(long, default_value_t = 0.0, value_name = "P")]
+    corrupt_rate: f64,
+    /// Probability that a stream frame is not sent
+    #[arg(long, default_value_t = 0.0, value_name = "P")]
+    drop_rate: f64,
+    /// After N stream frames, send none for --stall-frames frames
+    #[arg(long, value_name = "N")]
+    stall_after: Option<u64>,
+    /// How many frames a stall lasts (15 ms each)
+    #[arg(long, default_value_t = 133, value_name = "N")]
+    stall_frames: u64,
+}
+
+impl MockCreateArgs {
+    pub fn run(self) -> Result<()> {
+        for (name, p) in [("--corrupt-rate", self.corrupt_rate), ("--drop-rate", self.drop_rate)] {
+            if !(0.0..=1.0).contains(&p) {
+                bail!("{name} must be a probability between 0 and 1, not {p}");
+            }
+        }
+        let world = World::load(&self.world)?;
+        let sim = Arc::new(Mutex::new(Simulator::new(
+            &world,
+            SimConfig { seed: self.seed, ..SimConfig::default() },
+        )));
+        let faults = create_oi::device::Faults {
+            corrupt_rate: self.corrupt_rate,
+            drop_rate: self.drop_rate,
+            stall_after: self.stall_after,
+            stall_frames: self.stall_frames,
+        };
+        let config = create_oi::mock::MockConfig { link: self.link.clone(), sim, faults, seed: self.seed };
+        let mock = create_oi::mock::MockCreate::start(config)
+            .with_context(|| format!("cannot create the link {}", self.link.display()))?;
+        eprintln!(
+            "simulated Create on {} in {} (57600 baud); Ctrl-C to stop",
+            mock.link().display(),
+            world.name
+        );
+        wait_for_ctrl_c()?;
+        drop(mock);
+        Ok(())
     }
 }
 

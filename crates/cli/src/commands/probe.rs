@@ -11,13 +11,128 @@ use tokio::sync::{mpsc, watch};
 #[derive(Subcommand, Debug)]
 pub enum ProbeCommand {
     M5e(ProbeM5eArgs),
+    Create(ProbeCreateArgs),
 }
 
 impl ProbeCommand {
     pub fn run(self) -> Result<()> {
         match self {
             ProbeCommand::M5e(a) => a.run(),
+            ProbeCommand::Create(a) => a.run(),
         }
+    }
+}
+
+/// Connect to an iRobot Create 1 and print its state; with --drive, turn a little and back.
+///
+/// Prints the OI mode, the battery (V, mAh, %), bumpers, wheel drops and cliffs. With --drive
+/// it turns on the spot a quarter turn left and back, printing the odometry (the driver's safety
+/// stops stay on). Exits 1 if the port cannot be opened or the robot sends no sensor stream.
+///
+/// Example:
+///   rfidbot probe create /dev/robot/create --drive
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct ProbeCreateArgs {
+    /// Serial port (or a mock's link)
+    port: String,
+    /// Turn a little on the spot and back
+    #[arg(long)]
+    drive: bool,
+}
+
+impl ProbeCreateArgs {
+    pub fn run(self) -> Result<()> {
+        let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+        rt.block_on(self.probe())
+    }
+
+    async fn probe(&self) -> Result<()> {
+        use create_oi::driver::{DriverConfig, Notice, Output, run};
+        use rfidbot_msgs::{Odometry, RobotState, VelocityCommand};
+        let (cmd_tx, cmd_rx) = mpsc::channel(16);
+        let (tx, mut rx) = mpsc::channel(1024);
+        let (stop_tx, stop_rx) = watch::channel(false);
+        let task = tokio::spawn(run(DriverConfig::new(self.port.clone()), cmd_rx, tx, stop_rx));
+        let mut state: Option<RobotState> = None;
+        let mut odom: Option<Odometry> = None;
+        // Waits up to `d` for outputs, keeping the latest state and odometry.
+        async fn pump(
+            rx: &mut mpsc::Receiver<Output>,
+            d: Duration,
+            state: &mut Option<RobotState>,
+            odom: &mut Option<Odometry>,
+        ) -> Result<()> {
+            let end = tokio::time::Instant::now() + d;
+            while let Ok(Some(o)) = tokio::time::timeout_at(end, rx.recv()).await {
+                match o {
+                    Output::Record(r) => match r.message {
+                        Message::RobotState(s) => *state = Some(s),
+                        Message::Odometry(o) => *odom = Some(o),
+                        _ => {}
+                    },
+                    Output::Notice(Notice::OpenFailed { reason, .. }) => bail!(reason),
+                    Output::Notice(Notice::Session(create_oi::Event::Stopped(r))) => {
+                        println!("stopped: {r:?}")
+                    }
+                    Output::Notice(_) => {}
+                }
+            }
+            Ok(())
+        }
+        let outcome = async {
+            pump(&mut rx, Duration::from_millis(700), &mut state, &mut odom).await?;
+            let Some(s) = state else {
+                bail!(
+                    "{}: no sensor stream from the robot (is it a Create 1, switched on, at 57600 baud?)",
+                    self.port
+                )
+            };
+            let b = s.battery;
+            println!("OI mode {:?}", s.oi_mode);
+            println!(
+                "battery {:.2} V, {} mA, {} °C, {}/{} mAh ({:.0} %)",
+                f64::from(b.voltage_mv) / 1000.0,
+                b.current_ma,
+                b.temperature_c,
+                b.charge_mah,
+                b.capacity_mah,
+                b.percent()
+            );
+            println!(
+                "bumpers left {} right {}; wheel drops left {} right {} caster {}",
+                s.bumps.left, s.bumps.right, s.wheel_drops.left, s.wheel_drops.right, s.wheel_drops.caster
+            );
+            let c = s.cliffs;
+            println!(
+                "cliffs left {} front-left {} front-right {} right {}",
+                c.left, c.front_left, c.front_right, c.right
+            );
+            if self.drive {
+                for (label, w) in [("left", 0.8), ("back", -0.8)] {
+                    let end = tokio::time::Instant::now() + Duration::from_millis(2000);
+                    while tokio::time::Instant::now() < end {
+                        cmd_tx.send(VelocityCommand { linear: 0.0, angular: w }).await?;
+                        pump(&mut rx, Duration::from_millis(100), &mut state, &mut odom).await?;
+                    }
+                    cmd_tx.send(VelocityCommand::default()).await?;
+                    pump(&mut rx, Duration::from_millis(400), &mut state, &mut odom).await?;
+                    if let Some(o) = &odom {
+                        println!(
+                            "turned {label}: odometry x {:.3} m, y {:.3} m, heading {:.1}°",
+                            o.pose.x,
+                            o.pose.y,
+                            o.pose.theta.to_degrees()
+                        );
+                    }
+                }
+            }
+            Ok(())
+        }
+        .await;
+        let _ = stop_tx.send(true);
+        let _ = task.await;
+        outcome
     }
 }
 
