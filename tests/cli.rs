@@ -287,3 +287,64 @@ fn pyroombaadapter_drives_the_simulated_create() {
     assert!(out.status.success(), "pyroombaadapter failed:\n{}\n{}", text(&out.stdout), text(&out.stderr));
     assert!(text(&out.stdout).contains("pyroombaadapter: ok"));
 }
+
+fn free_tcp_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// A background command that is ready when `ready` says so.
+fn background_until(args: &[&str], ready: impl Fn() -> bool) -> Background {
+    let child = Command::new(env!("CARGO_BIN_EXE_rfidbot"))
+        .args(args)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("rfidbot runs");
+    let started = std::time::Instant::now();
+    while !ready() {
+        assert!(started.elapsed().as_secs() < 10, "rfidbot {args:?} never got ready");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    Background(child)
+}
+
+#[test]
+fn hokuyolx_talks_to_the_simulated_urg_over_tcp() {
+    let python = third_party_python();
+    let port = free_tcp_port();
+    let addr = format!("127.0.0.1:{port}");
+    let _mock =
+        background_until(&["mock", "urg", "--tcp", &addr], || std::net::TcpStream::connect(&addr).is_ok());
+    // Let the mock accept and drop the readiness probe's connection.
+    std::thread::sleep(std::time::Duration::from_millis(100));
+    let out = Command::new(&python)
+        .arg(repo("tests/third_party/hokuyolx_check.py"))
+        .args(["127.0.0.1", &port.to_string()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "hokuyolx failed:\n{}\n{}", text(&out.stdout), text(&out.stderr));
+    assert!(text(&out.stdout).contains("hokuyolx: ok"));
+}
+
+#[test]
+fn probe_urg_prints_parameters_scans_and_bins() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("laser");
+    let l = link.to_str().unwrap();
+    let _mock = background(&["mock", "urg", "--link", l], &link);
+    let (out, _) = ok(&["probe", "urg", l, "--scans", "5"]);
+    assert!(out.contains("PROT: SCIP 2.0") && out.contains("AFRT: 384"), "{out}");
+    assert!(out.contains("scan 5: 682 steps"), "{out}");
+    assert!(out.contains("scans/s") && out.contains("181 bins"), "{out}");
+}
+
+#[test]
+fn probe_create_reports_the_robot_and_turns() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("create");
+    let l = link.to_str().unwrap();
+    let _mock = background(&["mock", "create", "--link", l], &link);
+    let (out, _) = ok(&["probe", "create", l, "--drive"]);
+    assert!(out.contains("OI mode Safe"), "{out}");
+    assert!(out.contains("battery ") && out.contains("mAh"), "{out}");
+    assert!(out.contains("turned left") && out.contains("turned back"), "{out}");
+}

@@ -17,6 +17,7 @@ use rfidbot_sim::{SimConfig, Simulator, World};
 pub enum MockCommand {
     M5e(MockM5eArgs),
     Create(MockCreateArgs),
+    Urg(MockUrgArgs),
 }
 
 impl MockCommand {
@@ -24,6 +25,7 @@ impl MockCommand {
         match self {
             MockCommand::M5e(a) => a.run(),
             MockCommand::Create(a) => a.run(),
+            MockCommand::Urg(a) => a.run(),
         }
     }
 }
@@ -217,4 +219,88 @@ pub fn wait_for_ctrl_c() -> Result<()> {
         }
     })?;
     Ok(())
+}
+
+/// A simulated Hokuyo scanner speaking SCIP 2.0, on a pseudo-terminal or a TCP port.
+///
+/// It answers SCIP2.0, VV, PP, II, BM, QT, RS, SS, HS, TM, GD/GS and MD/MS as the
+/// specification shows, ray-casting into WORLD from the robot's start pose.
+///
+/// Examples:
+///   rfidbot mock urg --link /tmp/laser --world seed-test1
+///   rfidbot mock urg --tcp 127.0.0.1:10940 --model utm-30lx
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct MockUrgArgs {
+    /// Where to create the link to the pseudo-terminal
+    #[arg(long, value_name = "PATH", required_unless_present = "tcp", conflicts_with = "tcp")]
+    link: Option<PathBuf>,
+    /// Listen on this TCP address instead (as Ethernet models do)
+    #[arg(long, value_name = "ADDR")]
+    tcp: Option<std::net::SocketAddr>,
+    /// The world it scans (shipped name or file)
+    #[arg(long, value_name = "WORLD", default_value = "seed-test1")]
+    world: String,
+    /// The scanner model
+    #[arg(long, default_value = "urg-04lx", value_parser = ["urg-04lx", "utm-30lx"])]
+    model: String,
+    /// Seed for the simulator, noise and faults
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Probability that a data line carries a wrong sum
+    #[arg(long, default_value_t = 0.0, value_name = "P")]
+    bad_sum_rate: f64,
+    /// Probability that a data line is left out
+    #[arg(long, default_value_t = 0.0, value_name = "P")]
+    drop_line_rate: f64,
+    /// After N scans, send none for --stall-scans scans
+    #[arg(long, value_name = "N")]
+    stall_after: Option<u64>,
+    /// How many scans a stall lasts
+    #[arg(long, default_value_t = 20, value_name = "N")]
+    stall_scans: u64,
+}
+
+impl MockUrgArgs {
+    pub fn run(self) -> Result<()> {
+        for (name, p) in [("--bad-sum-rate", self.bad_sum_rate), ("--drop-line-rate", self.drop_line_rate)] {
+            if !(0.0..=1.0).contains(&p) {
+                bail!("{name} must be a probability between 0 and 1, not {p}");
+            }
+        }
+        let world = World::load(&self.world)?;
+        let sim = Arc::new(Mutex::new(Simulator::new(
+            &world,
+            SimConfig { seed: self.seed, ..SimConfig::default() },
+        )));
+        let params = if self.model == "utm-30lx" { urg::Params::utm_30lx() } else { urg::Params::urg_04lx() };
+        let endpoint = match (&self.link, self.tcp) {
+            (_, Some(addr)) => urg::mock::Endpoint::Tcp(addr),
+            (Some(path), None) => urg::mock::Endpoint::Pty(path.clone()),
+            (None, None) => bail!("give --link PATH or --tcp ADDR"),
+        };
+        let faults = urg::device::Faults {
+            bad_sum_rate: self.bad_sum_rate,
+            drop_line_rate: self.drop_line_rate,
+            stall_after: self.stall_after,
+            stall_scans: self.stall_scans,
+        };
+        let config = urg::mock::MockConfig {
+            endpoint: endpoint.clone(),
+            params: params.clone(),
+            sim,
+            faults,
+            seed: self.seed,
+        };
+        let mock = urg::mock::MockScanner::start(config).context("cannot start the simulated scanner")?;
+        let place = match (&endpoint, mock.local_addr()) {
+            (_, Some(addr)) => format!("tcp {addr}"),
+            (urg::mock::Endpoint::Pty(p), None) => p.display().to_string(),
+            _ => String::new(),
+        };
+        eprintln!("simulated {} on {place} in {}; Ctrl-C to stop", params.model, world.name);
+        wait_for_ctrl_c()?;
+        drop(mock);
+        Ok(())
+    }
 }

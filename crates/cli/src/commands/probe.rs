@@ -12,6 +12,7 @@ use tokio::sync::{mpsc, watch};
 pub enum ProbeCommand {
     M5e(ProbeM5eArgs),
     Create(ProbeCreateArgs),
+    Urg(ProbeUrgArgs),
 }
 
 impl ProbeCommand {
@@ -19,6 +20,7 @@ impl ProbeCommand {
         match self {
             ProbeCommand::M5e(a) => a.run(),
             ProbeCommand::Create(a) => a.run(),
+            ProbeCommand::Urg(a) => a.run(),
         }
     }
 }
@@ -270,6 +272,98 @@ impl ProbeM5eArgs {
             s.session.timeouts,
             s.session.restarts
         );
+        Ok(())
+    }
+}
+
+/// Connect to a Hokuyo scanner, print what it says about itself, and take 10 scans.
+///
+/// Prints VV, PP and II, then the scan rate of 10 MD scans, the invalid steps of each, and the
+/// 181 one-degree ranges (−90°…+90°, nearest step) of the last. PORT is a serial device or
+/// HOST:PORT for Ethernet models. Exits 1 if it cannot connect or no scan arrives.
+///
+/// Example:
+///   rfidbot probe urg /dev/robot/laser
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct ProbeUrgArgs {
+    /// Serial port, or HOST:PORT
+    port: String,
+    /// Scans to take
+    #[arg(long, default_value_t = 10)]
+    scans: usize,
+}
+
+impl ProbeUrgArgs {
+    pub fn run(self) -> Result<()> {
+        let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+        rt.block_on(self.probe())
+    }
+
+    async fn probe(&self) -> Result<()> {
+        use urg::driver::{DriverConfig, Notice, Output, run};
+        let (tx, mut rx) = mpsc::channel(256);
+        let (stop_tx, stop_rx) = watch::channel(false);
+        let task = tokio::spawn(run(DriverConfig::new(self.port.clone()), tx, stop_rx));
+        let mut scans = Vec::new();
+        let mut started = None;
+        let outcome: Result<()> = loop {
+            let msg = match tokio::time::timeout(Duration::from_secs(5), rx.recv()).await {
+                Ok(Some(m)) => m,
+                Ok(None) => break Err(anyhow::anyhow!("the driver stopped")),
+                Err(_) => break Err(anyhow::anyhow!("{}: no scan within 5 s", self.port)),
+            };
+            match msg {
+                Output::Notice(Notice::OpenFailed { reason, .. }) => break Err(anyhow::anyhow!(reason)),
+                Output::Notice(Notice::Session(urg::Event::Connected { params, version, status })) => {
+                    for (what, lines) in [("VV", &version), ("II", &status)] {
+                        println!("{what}:");
+                        for (k, v) in lines {
+                            println!("  {k}: {v}");
+                        }
+                    }
+                    println!("PP:");
+                    for l in params.info_lines() {
+                        println!("  {}", l.replacen(':', ": ", 1));
+                    }
+                }
+                Output::Notice(Notice::Session(urg::Event::Error(e))) => println!("dropped: {e}"),
+                Output::Notice(Notice::Session(urg::Event::Timeout)) => {
+                    println!("no scan for too long: measuring again")
+                }
+                Output::Notice(_) => {}
+                Output::Record(r) => {
+                    if let Message::Scan(s) = r.message {
+                        started.get_or_insert(Instant::now());
+                        let invalid = s.ranges.iter().filter(|&&x| !s.is_valid(x)).count();
+                        println!("scan {}: {} steps, {invalid} invalid", scans.len() + 1, s.ranges.len());
+                        scans.push(s);
+                        if scans.len() >= self.scans.max(1) {
+                            break Ok(());
+                        }
+                    }
+                }
+            }
+        };
+        let _ = stop_tx.send(true);
+        let _ = task.await;
+        outcome?;
+        let secs = started.map_or(0.0, |t| t.elapsed().as_secs_f64());
+        if scans.len() > 1 && secs > 0.0 {
+            println!("{:.1} scans/s", (scans.len() - 1) as f64 / secs);
+        }
+        if let Some(last) = scans.last() {
+            let bins = urg::downsample(last, -90.0, 181, urg::BinChoice::Nearest);
+            let text: Vec<String> = bins
+                .ranges
+                .iter()
+                .map(|r| if bins.is_valid(*r) { format!("{r:.3}") } else { "-".into() })
+                .collect();
+            println!("181 bins, -90..+90 deg (m; - = invalid):");
+            for chunk in text.chunks(15) {
+                println!("  {}", chunk.join(" "));
+            }
+        }
         Ok(())
     }
 }
