@@ -348,3 +348,112 @@ fn probe_create_reports_the_robot_and_turns() {
     assert!(out.contains("battery ") && out.contains("mAh"), "{out}");
     assert!(out.contains("turned left") && out.contains("turned back"), "{out}");
 }
+
+fn read_mcap(path: &Path) -> rfidbot_logs::Log {
+    rfidbot_logs::read_file(path, None, rfidbot_logs::ReadOptions::default()).unwrap().0
+}
+
+fn rate(log: &rfidbot_logs::Log, topic: &str) -> f64 {
+    let s = rfidbot_logs::summary::topics(&log.records);
+    s.iter().find(|t| t.topic == topic).map_or(0.0, |t| t.rate_hz())
+}
+
+#[test]
+fn run_sim_drives_the_whole_stack_down_the_hallway() {
+    use rfidbot_msgs::Message;
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("run.mcap");
+    let (out, _) = ok(&["run", "--sim", "seed-test1", "--duration", "60", "-q", "-o", log.to_str().unwrap()]);
+    assert!(out.contains("create: ok") && out.contains("laser: ok") && out.contains("rfid: ok"), "{out}");
+    let log = read_mcap(&log);
+    assert!((rate(&log, "/scan") - 10.0).abs() < 0.5, "scans at {} Hz", rate(&log, "/scan"));
+    assert!((rate(&log, "/odom") - 66.7).abs() < 4.0, "odometry at {} Hz", rate(&log, "/odom"));
+    assert!((rate(&log, "/robot/state") - 66.7).abs() < 4.0);
+    assert!(rate(&log, "/ground_truth/pose") > 50.0);
+    let reads: usize = log
+        .records
+        .iter()
+        .map(|r| if let Message::TagReads(t) = &r.message { t.reads.len() } else { 0 })
+        .sum();
+    assert!(reads > 100, "{reads} tag reads");
+    assert!(log.records.iter().any(|r| matches!(r.message, Message::GroundTruthTags(_))));
+    let truth: Vec<_> = log
+        .records
+        .iter()
+        .filter_map(|r| if let Message::Pose(p) = &r.message { Some(p.pose) } else { None })
+        .collect();
+    let furthest = truth.iter().map(|p| p.x).fold(f64::MIN, f64::max);
+    assert!(furthest > 12.0, "only got to x = {furthest}");
+    let bumped = log
+        .records
+        .iter()
+        .any(|r| matches!(&r.message, Message::RobotState(s) if s.bumps.left || s.bumps.right));
+    assert!(!bumped, "the robot bumped into something");
+}
+
+#[test]
+fn run_sim_records_through_a_laser_stall_and_a_reader_reboot() {
+    use rfidbot_msgs::{Message, topics};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("faults.mcap");
+    let args = [
+        "run",
+        "--sim",
+        "seed-test1",
+        "--duration",
+        "25",
+        "-q",
+        "--laser-stall-after",
+        "80",
+        "--laser-stall-scans",
+        "20",
+        "--rfid-reboot-after",
+        "300",
+        "-o",
+        path.to_str().unwrap(),
+    ];
+    ok(&args);
+    let log = read_mcap(&path);
+    let scans: Vec<_> = log.records.iter().filter(|r| r.topic == topics::SCAN).map(|r| r.time).collect();
+    let gap = scans.windows(2).map(|w| w[1].secs_since(w[0])).fold(0.0, f64::max);
+    assert!(gap > 1.5, "the laser never stalled (longest gap {gap} s)");
+    let after = scans.iter().filter(|t| t.secs_since(scans[0]) > 15.0).count();
+    assert!(after > 50, "the laser did not come back: {after} scans after 15 s");
+    let last = |device: &str| {
+        log.records.iter().rev().find_map(|r| match &r.message {
+            Message::Diagnostics(d) if d.device == device => Some(d.clone()),
+            _ => None,
+        })
+    };
+    let laser = last("laser").unwrap();
+    assert!(laser.counters["restarts"] >= 1, "{laser:?}");
+    let rfid = last("rfid").unwrap();
+    assert!(
+        rfid.counters["restarts"] >= 1 || rfid.counters.get("restarts_seen").copied().unwrap_or(0) >= 1,
+        "{rfid:?}"
+    );
+    let cycles_late = log
+        .records
+        .iter()
+        .filter(|r| r.topic == topics::RFID_READS && r.time.secs_since(scans[0]) > 20.0)
+        .count();
+    assert!(cycles_late > 20, "the reader did not come back: {cycles_late} cycles after 20 s");
+}
+
+#[test]
+fn a_run_killed_with_sigkill_leaves_a_readable_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("killed.mcap");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rfidbot"))
+        .args(["run", "--sim", "seed-test1", "-q", "-o", path.to_str().unwrap()])
+        .stderr(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(5));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let log = read_mcap(&path);
+    assert!(log.records.len() > 500, "only {} records survived", log.records.len());
+    assert!(rate(&log, "/scan") > 8.0);
+}

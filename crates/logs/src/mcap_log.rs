@@ -12,8 +12,8 @@ use std::io::{Seek, Write};
 use base64::Engine as _;
 use base64::engine::general_purpose::STANDARD as BASE64;
 use rfidbot_msgs::{
-    CameraFrame, GroundTruthTags, LaserScan, Message, OccupancyGrid, Odometry, Pose2, PoseStamped, Record,
-    RobotState, TagReads, Time, Transform, VelocityCommand, topics,
+    CameraFrame, Diagnostics, GroundTruthTags, LaserScan, Message, OccupancyGrid, Odometry, Pose2,
+    PoseStamped, Record, RobotState, TagReads, Time, Transform, VelocityCommand, topics,
 };
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -319,6 +319,17 @@ pub mod schemas {
             "angular": {"type": "number", "description": "rad/s, counter-clockwise"}}),
         )
     }
+    /// `rfidbot.Diagnostics`: a device's health and counters.
+    pub fn diagnostics() -> Value {
+        object(
+            "rfidbot.Diagnostics",
+            "A device's state and counters",
+            json!({
+            "timestamp": time(), "device": {"type": "string"}, "level": {"type": "string"},
+            "message": {"type": "string"},
+            "counters": {"type": "object", "additionalProperties": {"type": "integer"}}}),
+        )
+    }
     /// `rfidbot.GroundTruthTags`: every tag of a simulated world.
     pub fn ground_truth_tags() -> Value {
         object(
@@ -345,6 +356,7 @@ enum Schema {
     RobotState,
     VelocityCommand,
     GroundTruthTags,
+    Diagnostics,
 }
 
 impl Schema {
@@ -359,6 +371,7 @@ impl Schema {
             Message::RobotState(_) => Schema::RobotState,
             Message::VelocityCommand(_) => Schema::VelocityCommand,
             Message::GroundTruthTags(_) => Schema::GroundTruthTags,
+            Message::Diagnostics(_) => Schema::Diagnostics,
         }
     }
 
@@ -373,6 +386,7 @@ impl Schema {
             Schema::RobotState => schemas::robot_state(),
             Schema::VelocityCommand => schemas::velocity_command(),
             Schema::GroundTruthTags => schemas::ground_truth_tags(),
+            Schema::Diagnostics => schemas::diagnostics(),
         }
     }
 
@@ -445,6 +459,7 @@ fn encode(record: &Record) -> Result<Vec<u8>, serde_json::Error> {
         Message::RobotState(m) => serde_json::to_vec(&Own { timestamp, body: m }),
         Message::VelocityCommand(m) => serde_json::to_vec(&Own { timestamp, body: m }),
         Message::GroundTruthTags(m) => serde_json::to_vec(&Own { timestamp, body: m }),
+        Message::Diagnostics(m) => serde_json::to_vec(&Own { timestamp, body: m }),
     }
 }
 
@@ -522,6 +537,7 @@ fn decode(schema: &str, data: &[u8]) -> Result<Option<Message>, String> {
         "rfidbot.RobotState" => Message::RobotState(json::<Own<RobotState>>(data)?.body),
         "rfidbot.VelocityCommand" => Message::VelocityCommand(json::<Own<VelocityCommand>>(data)?.body),
         "rfidbot.GroundTruthTags" => Message::GroundTruthTags(json::<Own<GroundTruthTags>>(data)?.body),
+        "rfidbot.Diagnostics" => Message::Diagnostics(json::<Own<Diagnostics>>(data)?.body),
         _ => return Ok(None),
     };
     Ok(Some(message))

@@ -7,6 +7,7 @@
 
 mod camera;
 mod command;
+mod diagnostics;
 mod geometry;
 mod grid;
 mod odom;
@@ -20,6 +21,7 @@ mod truth;
 
 pub use camera::CameraFrame;
 pub use command::VelocityCommand;
+pub use diagnostics::Diagnostics;
 pub use geometry::{Pose2, PoseStamped, Transform, normalize_angle};
 pub use grid::OccupancyGrid;
 pub use odom::Odometry;

@@ -3,8 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::{
-    CameraFrame, GroundTruthTags, LaserScan, OccupancyGrid, Odometry, PoseStamped, RobotState, TagReads,
-    Time, Transform, VelocityCommand,
+    CameraFrame, Diagnostics, GroundTruthTags, LaserScan, OccupancyGrid, Odometry, PoseStamped, RobotState,
+    TagReads, Time, Transform, VelocityCommand,
 };
 
 /// Any message a run records.
@@ -31,6 +31,8 @@ pub enum Message {
     GroundTruthTags(GroundTruthTags),
     /// An occupancy grid.
     Grid(OccupancyGrid),
+    /// Device health.
+    Diagnostics(Diagnostics),
 }
 
 /// The kind of a [`Message`], without its data.
@@ -56,6 +58,8 @@ pub enum MessageKind {
     GroundTruthTags,
     /// [`Message::Grid`].
     Grid,
+    /// [`Message::Diagnostics`].
+    Diagnostics,
 }
 
 impl Message {
@@ -72,6 +76,7 @@ impl Message {
             Message::CameraFrame(_) => MessageKind::CameraFrame,
             Message::GroundTruthTags(_) => MessageKind::GroundTruthTags,
             Message::Grid(_) => MessageKind::Grid,
+            Message::Diagnostics(_) => MessageKind::Diagnostics,
         }
     }
 }

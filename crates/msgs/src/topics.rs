@@ -24,3 +24,5 @@ pub const GROUND_TRUTH_POSE: &str = "/ground_truth/pose";
 pub const GROUND_TRUTH_TAGS: &str = "/ground_truth/tags";
 /// Occupancy grid maps.
 pub const MAP: &str = "/map";
+/// Device health and counters.
+pub const DIAGNOSTICS: &str = "/diagnostics";

@@ -3,10 +3,12 @@
 use anyhow::Result;
 use clap::Subcommand;
 
+mod admin;
 mod convert;
 mod info;
 mod mock;
 mod probe;
+mod run;
 mod sim;
 mod tags;
 
@@ -21,6 +23,11 @@ pub enum Command {
     Mock(mock::MockCommand),
     #[command(subcommand)]
     Probe(probe::ProbeCommand),
+    Run(run::RunArgs),
+    Replay(admin::ReplayArgs),
+    Frames(admin::FramesArgs),
+    Config(admin::ConfigArgs),
+    Udev(admin::UdevArgs),
 }
 
 impl Command {
@@ -33,6 +40,11 @@ impl Command {
             Command::Sim(a) => a.run(),
             Command::Mock(a) => a.run(),
             Command::Probe(a) => a.run(),
+            Command::Run(a) => a.run(),
+            Command::Replay(a) => a.run(),
+            Command::Frames(a) => a.run(),
+            Command::Config(a) => a.run(),
+            Command::Udev(a) => a.run(),
         }
     }
 }

@@ -1,0 +1,149 @@
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use rfidbot_msgs::Message;
+
+use crate::input::{ReadArgs, read_log};
+
+/// Print robot.toml's settings: --example prints the commented defaults; with FILE, checks it.
+///
+/// Examples:
+///   rfidbot config --example > robot.toml
+///   rfidbot config robot.toml
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct ConfigArgs {
+    /// Print the commented default configuration
+    #[arg(long, conflicts_with = "file")]
+    example: bool,
+    /// A robot.toml to check
+    file: Option<PathBuf>,
+}
+
+impl ConfigArgs {
+    pub fn run(self) -> Result<()> {
+        match (self.example, &self.file) {
+            (true, _) => print!("{}", rfidbot_runtime::config::EXAMPLE),
+            (false, Some(f)) => {
+                let c = rfidbot_runtime::RobotConfig::load(f)?;
+                println!("{}: ok", f.display());
+                println!("{c:#?}");
+            }
+            (false, None) => bail!("give --example, or a robot.toml to check"),
+        }
+        Ok(())
+    }
+}
+
+/// Print udev rules that name the robot's devices /dev/robot/create, laser, rfidreader and
+/// webcam, with the commands that install them.
+///
+/// Example:
+///   rfidbot udev | sudo tee /etc/udev/rules.d/99-rfidbot.rules
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct UdevArgs {}
+
+impl UdevArgs {
+    pub fn run(self) -> Result<()> {
+        print!("{}", rfidbot_runtime::config::UDEV_RULES);
+        Ok(())
+    }
+}
+
+/// Publish a recorded log on the bus at its original pace, as a live run would, with the
+/// status line; -o records what was published (a re-recording).
+///
+/// Examples:
+///   rfidbot replay run.mcap
+///   rfidbot replay run.mcap --speed 10 -o copy.mcap
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct ReplayArgs {
+    /// The log
+    log: PathBuf,
+    /// Times as fast as recorded (0: as fast as possible)
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Record the replay into this MCAP file
+    #[arg(short, long, value_name = "FILE")]
+    output: Option<PathBuf>,
+    /// No status line
+    #[arg(long, short)]
+    quiet: bool,
+    #[command(flatten)]
+    read: ReadArgs,
+}
+
+impl ReplayArgs {
+    pub fn run(self) -> Result<()> {
+        if !(self.speed >= 0.0 && self.speed.is_finite()) {
+            bail!("--speed must be a number ≥ 0");
+        }
+        let (log, _) = read_log(&self.log, &self.read, true)?;
+        let mut records = log.records;
+        records.sort_by_key(|r| r.time);
+        let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+        let s = rt
+            .block_on(rfidbot_runtime::replay(records, self.speed, self.output.as_deref(), !self.quiet))
+            .map_err(anyhow::Error::msg)?;
+        println!(
+            "replayed {} records ({:.1} s of log) in {:.1} s",
+            s.published, s.log_seconds, s.wall_seconds
+        );
+        if let (Some(r), Some(o)) = (s.recorder, &self.output) {
+            println!("wrote {} records to {}", r.records, o.display());
+        }
+        Ok(())
+    }
+}
+
+/// Write a log's camera frames out as numbered JPEG files with a timestamp index (the 2009
+/// log2jpeg).
+///
+/// DIR gets 000000.jpg, 000001.jpg, … and index.txt: one line per frame, `number time file`.
+///
+/// Example:
+///   rfidbot frames run.mcap -o frames/
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct FramesArgs {
+    /// The log
+    log: PathBuf,
+    /// The folder to write into (created if missing)
+    #[arg(short, long, value_name = "DIR")]
+    output: PathBuf,
+    #[command(flatten)]
+    read: ReadArgs,
+}
+
+impl FramesArgs {
+    pub fn run(self) -> Result<()> {
+        let (log, _) = read_log(&self.log, &self.read, true)?;
+        std::fs::create_dir_all(&self.output)
+            .with_context(|| format!("cannot create {}", self.output.display()))?;
+        let mut index = String::new();
+        let mut n = 0usize;
+        for r in &log.records {
+            let Message::CameraFrame(f) = &r.message else { continue };
+            let ext = if f.format.eq_ignore_ascii_case("jpeg") || f.format.eq_ignore_ascii_case("jpg") {
+                "jpg"
+            } else {
+                f.format.as_str()
+            };
+            let name = format!("{n:06}.{ext}");
+            let path = self.output.join(&name);
+            std::fs::write(&path, &f.data).with_context(|| format!("cannot write {}", path.display()))?;
+            index.push_str(&format!("{n} {} {name}\n", r.time.decimal(6)));
+            n += 1;
+        }
+        if n == 0 {
+            bail!("{} has no camera frames", self.log.display());
+        }
+        let idx = self.output.join("index.txt");
+        std::fs::write(&idx, index).with_context(|| format!("cannot write {}", idx.display()))?;
+        println!("wrote {n} frames and index.txt to {}", self.output.display());
+        Ok(())
+    }
+}
