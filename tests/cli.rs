@@ -457,3 +457,49 @@ fn a_run_killed_with_sigkill_leaves_a_readable_log() {
     assert!(log.records.len() > 500, "only {} records survived", log.records.len());
     assert!(rate(&log, "/scan") > 8.0);
 }
+
+#[test]
+fn eval_relations_gives_the_reference_scripts_numbers() {
+    let (Some(drift), Some(rel)) = (shared("intel-drift.clf.gz"), shared("intel.relations")) else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let tum = dir.path().join("odom.tum").display().to_string();
+    ok(&["convert", &drift, &tum]);
+    let (ours, _) = ok(&["eval", "relations", &rel, &tum, "--json"]);
+    let ours: serde_json::Value = serde_json::from_str(&ours).unwrap();
+    let script = repo("../shared/tools/relations_metric.py");
+    let out = Command::new("python3")
+        .args([&script, &rel, &tum, "--tolerance", "0.005", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let theirs: serde_json::Value = serde_json::from_str(&text(&out.stdout)).unwrap();
+    assert_eq!(ours["relations_matched"], theirs["relations_matched"]);
+    for key in ["abs_trans_m", "abs_rot_deg", "sqr_trans_m2", "sqr_rot_deg2"] {
+        for stat in ["mean", "std"] {
+            let (a, b) = (ours[key][stat].as_f64().unwrap(), theirs[key][stat].as_f64().unwrap());
+            assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "{key}.{stat}: {a} vs {b}");
+        }
+    }
+}
+
+#[test]
+fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("s.mcap").display().to_string();
+    ok(&["sim", "seed-test1", "-o", &log, "--duration", "20", "-q"]);
+    let out_dir = dir.path().join("map");
+    let (out, _) = ok(&["map", &log, "-o", out_dir.to_str().unwrap(), "-q"]);
+    assert!(out.contains("mapped 201 scans"), "{out}");
+    let yaml = std::fs::read_to_string(out_dir.join("map.yaml")).unwrap();
+    assert!(yaml.contains("image: map.pgm") && yaml.contains("resolution: 0.05"), "{yaml}");
+    assert!(std::fs::read(out_dir.join("map.pgm")).unwrap().starts_with(b"P5"));
+    assert!(out_dir.join("map.png").exists());
+    let tum = out_dir.join("trajectory.tum");
+    assert_eq!(std::fs::read_to_string(&tum).unwrap().lines().filter(|l| !l.starts_with('#')).count(), 201);
+    let (truth, _) = ok(&["eval", "truth", &log, tum.to_str().unwrap()]);
+    let rmse: f64 = truth.split("ATE RMSE ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    assert!(rmse < 0.15, "{truth}");
+    let q = dir.path().join("q.pgm");
+    let (qout, _) = ok(&["quantize", out_dir.join("map.pgm").to_str().unwrap(), "-o", q.to_str().unwrap()]);
+    assert!(qout.contains("background 205"), "{qout}");
+}

@@ -6,6 +6,7 @@ use clap::Subcommand;
 mod admin;
 mod convert;
 mod info;
+mod map;
 mod mock;
 mod probe;
 mod run;
@@ -28,6 +29,10 @@ pub enum Command {
     Frames(admin::FramesArgs),
     Config(admin::ConfigArgs),
     Udev(admin::UdevArgs),
+    Map(map::MapArgs),
+    Quantize(map::QuantizeArgs),
+    #[command(subcommand)]
+    Eval(map::EvalCommand),
 }
 
 impl Command {
@@ -45,6 +50,9 @@ impl Command {
             Command::Frames(a) => a.run(),
             Command::Config(a) => a.run(),
             Command::Udev(a) => a.run(),
+            Command::Map(a) => a.run(),
+            Command::Quantize(a) => a.run(),
+            Command::Eval(a) => a.run(),
         }
     }
 }

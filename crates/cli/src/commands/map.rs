@@ -1,0 +1,330 @@
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use rfidbot_msgs::{Message, Pose2, Record, Time, topics};
+use rfidbot_slam::eval;
+use rfidbot_slam::{Mapper, MapperOptions};
+
+use crate::input::{ReadArgs, read_log};
+
+/// Build a map from a log's laser scans and odometry: SLAM with loop closure.
+///
+/// Writes DIR/map.pgm + DIR/map.yaml (ROS map_server, trinary), DIR/trajectory.tum (the
+/// optimised pose of every scan at its time), DIR/map.png (a preview with the trajectory) and
+/// prints a summary. Reads MCAP from rfidbot runs, Player logs and CARMEN logs.
+///
+/// Examples:
+///   rfidbot map ../shared/datasets/intel/intel-drift.clf.gz -o intel/
+///   rfidbot map run.mcap -o map/ --resolution 0.05
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct MapArgs {
+    /// The log
+    log: PathBuf,
+    /// The folder to write into (created if missing)
+    #[arg(short, long, value_name = "DIR")]
+    output: PathBuf,
+    /// Map cell size, metres
+    #[arg(long, default_value_t = 0.05)]
+    resolution: f64,
+    /// The laser's distance ahead of the robot's centre, metres (default: the log's
+    /// base_link → laser transform, else 0)
+    #[arg(long)]
+    laser_x: Option<f64>,
+    /// Readings beyond this are not used, metres
+    #[arg(long, default_value_t = 25.0)]
+    max_range: f64,
+    /// Scans in the local map each scan is matched against
+    #[arg(long, default_value_t = 15)]
+    local_scans: usize,
+    /// Score (0–1) a loop closure's match needs
+    #[arg(long, default_value_t = 0.55)]
+    loop_score: f64,
+    /// No progress bar
+    #[arg(long, short)]
+    quiet: bool,
+    #[command(flatten)]
+    read: ReadArgs,
+}
+
+/// The scans of a log with the odometry pose at each (the scan's own, or the log's odometry
+/// interpolated at its time).
+pub fn scans_with_odometry(records: &[Record]) -> Vec<(Time, Pose2, rfidbot_msgs::LaserScan)> {
+    let odom: Vec<(Time, Pose2)> = records
+        .iter()
+        .filter(|r| r.topic == topics::ODOM)
+        .filter_map(|r| if let Message::Odometry(o) = &r.message { Some((r.time, o.pose)) } else { None })
+        .collect();
+    let at = |t: Time| -> Option<Pose2> {
+        let i = odom.partition_point(|(ot, _)| *ot < t);
+        match (i.checked_sub(1).map(|j| odom[j]), odom.get(i).copied()) {
+            (Some((ta, a)), Some((tb, b))) => {
+                let f = if tb == ta { 0.0 } else { t.secs_since(ta) / tb.secs_since(ta) };
+                let dth = rfidbot_msgs::normalize_angle(b.theta - a.theta);
+                Some(Pose2::new(
+                    a.x + f * (b.x - a.x),
+                    a.y + f * (b.y - a.y),
+                    rfidbot_msgs::normalize_angle(a.theta + f * dth),
+                ))
+            }
+            (Some((_, a)), None) => Some(a),
+            (None, Some((_, b))) => Some(b),
+            (None, None) => None,
+        }
+    };
+    records
+        .iter()
+        .filter(|r| r.topic == topics::SCAN)
+        .filter_map(|r| match &r.message {
+            Message::Scan(s) => s.odom.or_else(|| at(r.time)).map(|o| (r.time, o, s.clone())),
+            _ => None,
+        })
+        .collect()
+}
+
+impl MapArgs {
+    pub fn run(self) -> Result<()> {
+        if !(self.resolution > 0.005 && self.resolution < 1.0) {
+            bail!("--resolution must be between 0.005 and 1 m");
+        }
+        let (log, _) = read_log(&self.log, &self.read, true)?;
+        let mut records = log.records;
+        records.sort_by_key(|r| r.time);
+        let laser_x = self.laser_x.unwrap_or_else(|| {
+            records
+                .iter()
+                .find_map(|r| match &r.message {
+                    Message::Transform(t) if t.parent == "base_link" && t.child == "laser" => Some(t.pose.x),
+                    _ => None,
+                })
+                .unwrap_or(0.0)
+        });
+        let scans = scans_with_odometry(&records);
+        if scans.is_empty() {
+            bail!("{} has no laser scans with odometry to map", self.log.display());
+        }
+        let options = MapperOptions {
+            resolution: self.resolution,
+            laser: Pose2::new(laser_x, 0.0, 0.0),
+            max_range: self.max_range,
+            local_scans: self.local_scans.max(1),
+            loop_score: self.loop_score,
+            ..MapperOptions::default()
+        };
+        let mut mapper = Mapper::new(options);
+        let bar = if self.quiet { ProgressBar::hidden() } else { ProgressBar::new(scans.len() as u64) };
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} mapping [{bar:30}] {pos}/{len} scans ({eta} left)")
+                .expect("a valid template")
+                .progress_chars("=> "),
+        );
+        let started = Instant::now();
+        for (t, odom, scan) in &scans {
+            mapper.add(*t, *odom, scan);
+            bar.inc(1);
+        }
+        mapper.finish();
+        bar.finish_and_clear();
+        let elapsed = started.elapsed().as_secs_f64();
+        std::fs::create_dir_all(&self.output)
+            .with_context(|| format!("cannot create {}", self.output.display()))?;
+        let map = rfidbot_slam::occupancy::render(&mapper);
+        map.save(&self.output, "map")?;
+        let mut tum = String::from("# timestamp x y z qx qy qz qw\n");
+        for n in mapper.nodes() {
+            let [qx, qy, qz, qw] = n.pose.quaternion();
+            tum.push_str(&format!("{} {} {} 0 {qx} {qy} {qz} {qw}\n", n.time.decimal(6), n.pose.x, n.pose.y));
+        }
+        let tum_path = self.output.join("trajectory.tum");
+        std::fs::write(&tum_path, tum).with_context(|| format!("cannot write {}", tum_path.display()))?;
+        preview(&map, mapper.nodes().iter().map(|n| n.pose), &self.output.join("map.png"))?;
+        let s = mapper.stats();
+        let span = scans.last().map_or(0.0, |l| l.0.secs_since(scans[0].0));
+        println!(
+            "mapped {} scans ({:.0} s of log) in {elapsed:.2} s ({:.0}× real time): {} loop closures accepted, {} rejected, {} weak matches; map {}×{} cells",
+            s.scans,
+            span,
+            span / elapsed.max(1e-9),
+            s.loops_accepted,
+            s.loops_rejected,
+            s.weak_matches,
+            map.geometry.width,
+            map.geometry.height
+        );
+        println!("wrote map.pgm, map.yaml, map.png and trajectory.tum to {}", self.output.display());
+        Ok(())
+    }
+}
+
+/// A PNG of the map with the trajectory in red.
+fn preview(
+    map: &rfidbot_gridmap::OccupancyMap,
+    poses: impl Iterator<Item = Pose2>,
+    path: &std::path::Path,
+) -> Result<()> {
+    let g = map.geometry;
+    let grey = map.to_grey();
+    let mut img = image::RgbImage::new(g.width as u32, g.height as u32);
+    for (i, v) in grey.iter().enumerate() {
+        img.put_pixel((i % g.width) as u32, (i / g.width) as u32, image::Rgb([*v, *v, *v]));
+    }
+    for p in poses {
+        if let Some((c, r)) = g.cell_of(p.x, p.y) {
+            img.put_pixel(c as u32, (g.height - 1 - r) as u32, image::Rgb([220, 30, 30]));
+        }
+    }
+    img.save(path).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// AutoQuantize a map_server PGM (the report's filter for AMCL): pixels brighter than the mean
+/// of the non-background pixels become white.
+///
+/// Example:
+///   rfidbot quantize map/map.pgm -o map/map-quantized.pgm
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct QuantizeArgs {
+    /// The PGM map
+    map: PathBuf,
+    /// The PGM to write
+    #[arg(short, long, value_name = "FILE")]
+    output: PathBuf,
+}
+
+impl QuantizeArgs {
+    pub fn run(self) -> Result<()> {
+        let img = image::open(&self.map)
+            .with_context(|| format!("cannot read {}", self.map.display()))?
+            .into_luma8();
+        let (w, h) = img.dimensions();
+        let mut px = img.into_raw();
+        let (background, threshold) = rfidbot_slam::quantize::auto_quantize(&mut px);
+        let mut pgm = format!("P5\n{w} {h}\n255\n").into_bytes();
+        pgm.extend(px);
+        std::fs::write(&self.output, pgm)
+            .with_context(|| format!("cannot write {}", self.output.display()))?;
+        println!("background {background}, threshold {threshold:.1}: wrote {}", self.output.display());
+        Ok(())
+    }
+}
+
+/// Score trajectories.
+#[derive(Subcommand, Debug)]
+pub enum EvalCommand {
+    Relations(EvalRelationsArgs),
+    Truth(EvalTruthArgs),
+}
+
+impl EvalCommand {
+    pub fn run(self) -> Result<()> {
+        match self {
+            EvalCommand::Relations(a) => a.run(),
+            EvalCommand::Truth(a) => a.run(),
+        }
+    }
+}
+
+/// The Kümmerle et al. 2009 relations metric of a TUM trajectory (the numbers of
+/// tools/relations_metric.py).
+///
+/// Example:
+///   rfidbot eval relations ../shared/datasets/intel/intel.relations intel/trajectory.tum
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct EvalRelationsArgs {
+    /// The relations file (t1 t2 x y z roll pitch yaw)
+    relations: PathBuf,
+    /// The trajectory (TUM)
+    trajectory: PathBuf,
+    /// Largest time difference between a relation's time and a pose, seconds
+    #[arg(long, default_value_t = 0.005)]
+    tolerance: f64,
+    /// Print JSON
+    #[arg(long)]
+    json: bool,
+}
+
+impl EvalRelationsArgs {
+    pub fn run(self) -> Result<()> {
+        let read =
+            |p: &PathBuf| std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()));
+        let rels = eval::parse_relations(&self.relations.display().to_string(), &read(&self.relations)?)
+            .map_err(anyhow::Error::msg)?;
+        let traj = eval::parse_tum(&self.trajectory.display().to_string(), &read(&self.trajectory)?)
+            .map_err(anyhow::Error::msg)?;
+        let r = eval::relations(&rels, &traj, self.tolerance);
+        if self.json {
+            let ms = |m: eval::MeanStd| serde_json::json!({"mean": m.mean, "std": m.std});
+            let v = serde_json::json!({"relations_total": r.total, "relations_matched": r.matched,
+                "abs_trans_m": ms(r.trans), "sqr_trans_m2": ms(r.trans_sq), "abs_rot_deg": ms(r.rot),
+                "sqr_rot_deg2": ms(r.rot_sq), "epsilon": r.epsilon});
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        } else {
+            println!("relations matched: {}/{} (tolerance {} s)", r.matched, r.total, self.tolerance);
+            println!("translational error: {:.4} +- {:.4} m", r.trans.mean, r.trans.std);
+            println!("rotational error:    {:.4} +- {:.4} deg", r.rot.mean, r.rot.std);
+            println!("squared translation: {:.5} +- {:.5} m^2", r.trans_sq.mean, r.trans_sq.std);
+            println!("squared rotation:    {:.4} +- {:.4} deg^2", r.rot_sq.mean, r.rot_sq.std);
+        }
+        if r.matched == 0 {
+            bail!("no relation matched a pose of {} within {} s", self.trajectory.display(), self.tolerance);
+        }
+        Ok(())
+    }
+}
+
+/// The absolute trajectory error against a simulated run's ground truth, after the best rigid
+/// alignment: RMSE and max.
+///
+/// Example:
+///   rfidbot eval truth loop.mcap map/trajectory.tum
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct EvalTruthArgs {
+    /// A log with /ground_truth/pose (from `rfidbot sim` or `rfidbot run --sim`)
+    log: PathBuf,
+    /// The trajectory (TUM)
+    trajectory: PathBuf,
+    /// Largest time difference between poses compared, seconds
+    #[arg(long, default_value_t = 0.02)]
+    tolerance: f64,
+    #[command(flatten)]
+    read: ReadArgs,
+}
+
+impl EvalTruthArgs {
+    pub fn run(self) -> Result<()> {
+        let (log, _) = read_log(&self.log, &self.read, true)?;
+        let truth: Vec<eval::Stamped> = log
+            .records
+            .iter()
+            .filter(|r| r.topic == topics::GROUND_TRUTH_POSE)
+            .filter_map(|r| {
+                if let Message::Pose(p) = &r.message {
+                    Some((r.time.as_secs_f64(), p.pose.x, p.pose.y, p.pose.theta))
+                } else {
+                    None
+                }
+            })
+            .collect();
+        if truth.is_empty() {
+            bail!("{} has no /ground_truth/pose", self.log.display());
+        }
+        let text = std::fs::read_to_string(&self.trajectory)
+            .with_context(|| format!("cannot read {}", self.trajectory.display()))?;
+        let est =
+            eval::parse_tum(&self.trajectory.display().to_string(), &text).map_err(anyhow::Error::msg)?;
+        let Some(e) = eval::absolute_error(&truth, &est, self.tolerance) else {
+            bail!("fewer than two poses of {} match the ground truth in time", self.trajectory.display());
+        };
+        println!("poses matched: {}", e.matched);
+        println!(
+            "ATE RMSE {:.4} m, max {:.4} m, mean heading error {:.3} deg",
+            e.rmse, e.max, e.heading_mean_deg
+        );
+        Ok(())
+    }
+}

@@ -1,0 +1,252 @@
+//! Trajectory scores.
+//!
+//! - The relations metric of Kümmerle et al. 2009 ("On Measuring the Accuracy of SLAM
+//!   Algorithms"): for every ground-truth relation δ_ij (the pose at t_j in the frame of the pose
+//!   at t_i) the estimate's relation δ*_ij = x_i⁻¹ ⊕ x_j; the error's translation (m) and
+//!   rotation (deg), mean ± population standard deviation, and their squares. Poses are matched
+//!   to relation times by the nearest timestamp within a tolerance. The numbers are those of
+//!   `tools/relations_metric.py`.
+//! - The absolute trajectory error against a ground truth after the best rigid alignment.
+
+use std::f64::consts::PI;
+
+fn wrap(a: f64) -> f64 {
+    let mut a = (a + PI) % (2.0 * PI);
+    if a <= 0.0 {
+        a += 2.0 * PI;
+    }
+    a - PI
+}
+
+/// A pose at a time: `(t, x, y, yaw)`.
+pub type Stamped = (f64, f64, f64, f64);
+
+/// A relation: `(t1, t2, x, y, yaw)`.
+pub type Relation = (f64, f64, f64, f64, f64);
+
+fn numbers(line: &str) -> Option<Vec<f64>> {
+    let toks: Vec<&str> =
+        line.split(|c: char| c.is_whitespace() || c == ',').filter(|t| !t.is_empty()).collect();
+    let toks: &[&str] =
+        if toks.first().is_some_and(|t| t.parse::<f64>().is_err()) { &toks[1..] } else { &toks };
+    toks.iter().map(|t| t.parse().ok()).collect()
+}
+
+/// Reads a relations file (`t1 t2 x y z roll pitch yaw`, an optional leading tag).
+pub fn parse_relations(source: &str, text: &str) -> Result<Vec<Relation>, String> {
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let s = line.trim();
+        if s.is_empty() || s.starts_with('#') {
+            continue;
+        }
+        match numbers(s) {
+            Some(v) if v.len() >= 8 => out.push((v[0], v[1], v[2], v[3], v[7])),
+            _ => return Err(format!("{source}:{}: expected \"t1 t2 x y z roll pitch yaw\"", i + 1)),
+        }
+    }
+    Ok(out)
+}
+
+/// Reads a TUM trajectory (`t x y z qx qy qz qw`), sorted by time.
+pub fn parse_tum(source: &str, text: &str) -> Result<Vec<Stamped>, String> {
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let s = line.trim();
+        if s.is_empty() || s.starts_with('#') {
+            continue;
+        }
+        match numbers(s) {
+            Some(v) if v.len() >= 8 => {
+                let (qx, qy, qz, qw) = (v[4], v[5], v[6], v[7]);
+                let yaw = (2.0 * (qw * qz + qx * qy)).atan2(1.0 - 2.0 * (qy * qy + qz * qz));
+                out.push((v[0], v[1], v[2], yaw));
+            }
+            _ => return Err(format!("{source}:{}: expected \"t x y z qx qy qz qw\"", i + 1)),
+        }
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(out)
+}
+
+/// The pose nearest `t` within `tolerance`.
+pub fn lookup(traj: &[Stamped], t: f64, tolerance: f64) -> Option<(f64, f64, f64)> {
+    let i = traj.partition_point(|p| p.0 < t);
+    let mut best: Option<(f64, usize)> = None;
+    for j in [i.wrapping_sub(1), i] {
+        if j < traj.len() {
+            let d = (traj[j].0 - t).abs();
+            if best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, j));
+            }
+        }
+    }
+    best.filter(|(d, _)| *d <= tolerance).map(|(_, j)| (traj[j].1, traj[j].2, traj[j].3))
+}
+
+/// Mean and population standard deviation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeanStd {
+    /// Mean.
+    pub mean: f64,
+    /// Population standard deviation.
+    pub std: f64,
+}
+
+fn mean_std(v: &[f64]) -> MeanStd {
+    let n = v.len() as f64;
+    if v.is_empty() {
+        return MeanStd { mean: f64::NAN, std: f64::NAN };
+    }
+    let m = v.iter().sum::<f64>() / n;
+    MeanStd { mean: m, std: (v.iter().map(|a| (a - m).powi(2)).sum::<f64>() / n).max(0.0).sqrt() }
+}
+
+/// The relations metric's result.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RelationsScore {
+    /// Relations in the file.
+    pub total: usize,
+    /// Relations whose both ends matched a pose.
+    pub matched: usize,
+    /// |translation error|, m.
+    pub trans: MeanStd,
+    /// |translation error|², m².
+    pub trans_sq: MeanStd,
+    /// |rotation error|, degrees.
+    pub rot: MeanStd,
+    /// |rotation error|², deg².
+    pub rot_sq: MeanStd,
+    /// The paper's ε: mean squared translation (m²) + mean squared rotation (rad²).
+    pub epsilon: f64,
+}
+
+/// Scores a trajectory against relations.
+pub fn relations(rels: &[Relation], traj: &[Stamped], tolerance: f64) -> RelationsScore {
+    let mut trans = Vec::new();
+    let mut rot = Vec::new();
+    let mut rot_rad_sq = Vec::new();
+    for &(t1, t2, x, y, yaw) in rels {
+        let (Some(p1), Some(p2)) = (lookup(traj, t1, tolerance), lookup(traj, t2, tolerance)) else {
+            continue;
+        };
+        let (c, s) = (p1.2.cos(), p1.2.sin());
+        let (dx, dy) = (p2.0 - p1.0, p2.1 - p1.1);
+        let est = (c * dx + s * dy, -s * dx + c * dy, wrap(p2.2 - p1.2));
+        let et = (x - est.0).hypot(y - est.1);
+        let er = wrap(yaw - est.2).abs();
+        trans.push(et);
+        rot.push(er.to_degrees());
+        rot_rad_sq.push(er * er);
+    }
+    let sq = |v: &[f64]| v.iter().map(|a| a * a).collect::<Vec<_>>();
+    let ts = mean_std(&sq(&trans));
+    RelationsScore {
+        total: rels.len(),
+        matched: trans.len(),
+        trans: mean_std(&trans),
+        trans_sq: ts,
+        rot: mean_std(&rot),
+        rot_sq: mean_std(&sq(&rot)),
+        epsilon: ts.mean + mean_std(&rot_rad_sq).mean,
+    }
+}
+
+/// The absolute trajectory error after the best rigid alignment of the estimate onto the truth.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrajectoryError {
+    /// Poses matched by time.
+    pub matched: usize,
+    /// Root mean square of the position errors, m.
+    pub rmse: f64,
+    /// Largest position error, m.
+    pub max: f64,
+    /// Mean absolute heading error, degrees.
+    pub heading_mean_deg: f64,
+}
+
+/// Aligns `estimate` onto `truth` (rotation + translation, least squares over the poses that
+/// match in time within `tolerance`) and measures what remains.
+pub fn absolute_error(truth: &[Stamped], estimate: &[Stamped], tolerance: f64) -> Option<TrajectoryError> {
+    type Xy = (f64, f64, f64);
+    let pairs: Vec<(Xy, Xy)> =
+        estimate.iter().filter_map(|e| lookup(truth, e.0, tolerance).map(|t| ((e.1, e.2, e.3), t))).collect();
+    if pairs.len() < 2 {
+        return None;
+    }
+    let n = pairs.len() as f64;
+    let (mex, mey) = pairs.iter().fold((0.0, 0.0), |a, (e, _)| (a.0 + e.0, a.1 + e.1));
+    let (mtx, mty) = pairs.iter().fold((0.0, 0.0), |a, (_, t)| (a.0 + t.0, a.1 + t.1));
+    let (mex, mey, mtx, mty) = (mex / n, mey / n, mtx / n, mty / n);
+    let (mut sxx, mut sxy) = (0.0, 0.0);
+    for (e, t) in &pairs {
+        let (ex, ey, tx, ty) = (e.0 - mex, e.1 - mey, t.0 - mtx, t.1 - mty);
+        sxx += ex * tx + ey * ty;
+        sxy += ex * ty - ey * tx;
+    }
+    let rot = sxy.atan2(sxx);
+    let (s, c) = rot.sin_cos();
+    let mut sq = 0.0;
+    let mut max: f64 = 0.0;
+    let mut heading = 0.0;
+    for (e, t) in &pairs {
+        let (ex, ey) = (e.0 - mex, e.1 - mey);
+        let (ax, ay) = (c * ex - s * ey + mtx, s * ex + c * ey + mty);
+        let d = (ax - t.0).hypot(ay - t.1);
+        sq += d * d;
+        max = max.max(d);
+        heading += wrap(e.2 + rot - t.2).abs().to_degrees();
+    }
+    Some(TrajectoryError { matched: pairs.len(), rmse: (sq / n).sqrt(), max, heading_mean_deg: heading / n })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_perfect_trajectory_scores_zero_and_an_offset_one_does_not() {
+        let traj: Vec<Stamped> = (0..10).map(|i| (i as f64, i as f64 * 0.5, 0.0, 0.1 * i as f64)).collect();
+        let rel = |i: usize, j: usize| {
+            let (a, b) = (traj[i], traj[j]);
+            let (c, s) = (a.3.cos(), a.3.sin());
+            let (dx, dy) = (b.1 - a.1, b.2 - a.2);
+            (a.0, b.0, c * dx + s * dy, -s * dx + c * dy, wrap(b.3 - a.3))
+        };
+        let rels = vec![rel(0, 1), rel(2, 5), rel(3, 9)];
+        let r = relations(&rels, &traj, 0.005);
+        assert_eq!((r.total, r.matched), (3, 3));
+        assert!(r.trans.mean < 1e-12 && r.rot.mean < 1e-12);
+        let mut bent = traj.clone();
+        bent[9].1 += 0.3;
+        let r = relations(&rels, &bent, 0.005);
+        assert!((r.trans.mean - 0.1).abs() < 1e-9, "{r:?}");
+        // A tolerance too tight matches nothing.
+        let shifted: Vec<Stamped> = traj.iter().map(|p| (p.0 + 0.01, p.1, p.2, p.3)).collect();
+        assert_eq!(relations(&rels, &shifted, 0.005).matched, 0);
+    }
+
+    #[test]
+    fn alignment_removes_a_rigid_offset() {
+        let truth: Vec<Stamped> = (0..20)
+            .map(|i| (i as f64, (i as f64 * 0.3).cos() * 3.0, (i as f64 * 0.3).sin() * 3.0, 0.0))
+            .collect();
+        let (s, c) = 0.7f64.sin_cos();
+        let est: Vec<Stamped> = truth
+            .iter()
+            .map(|p| (p.0, c * p.1 - s * p.2 + 5.0, s * p.1 + c * p.2 - 2.0, p.3 + 0.7))
+            .collect();
+        let e = absolute_error(&truth, &est, 0.01).unwrap();
+        assert!(e.rmse < 1e-9 && e.heading_mean_deg < 1e-6, "{e:?}");
+    }
+
+    #[test]
+    fn bad_lines_name_the_line() {
+        assert_eq!(
+            parse_relations("r", "1 2 3\n").unwrap_err(),
+            "r:1: expected \"t1 t2 x y z roll pitch yaw\""
+        );
+        assert!(parse_relations("r", "FLASER 1 2 0 0 0 0 0 0.5\n").is_ok());
+        assert!(parse_tum("t", "# c\n1 0 0 0 0 0 0 1\nx\n").unwrap_err().starts_with("t:3:"));
+    }
+}

@@ -1,0 +1,153 @@
+//! A pose graph over SE(2) optimised by Gauss–Newton with a robust Cauchy kernel, the normal
+//! equations solved by sparse Cholesky (nalgebra-sparse), so each iteration stays near linear
+//! in the number of poses for the sparse graphs SLAM makes.
+
+use nalgebra::{DMatrix, Matrix2, Vector2};
+use nalgebra_sparse::factorization::CscCholesky;
+use nalgebra_sparse::{CooMatrix, CscMatrix};
+use rfidbot_msgs::{Pose2, normalize_angle};
+
+/// A constraint: pose `to` seen from pose `from` is `measurement`, with diagonal information
+/// (inverse variances of x, y, θ).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Edge {
+    /// The observing pose.
+    pub from: usize,
+    /// The observed pose.
+    pub to: usize,
+    /// `to` in `from`'s frame.
+    pub measurement: Pose2,
+    /// Information of x, y (m⁻²) and θ (rad⁻²).
+    pub information: [f64; 3],
+    /// Whether the robust kernel applies (loop closures; not the chain of matches).
+    pub robust: bool,
+}
+
+fn rot_t(theta: f64) -> Matrix2<f64> {
+    let (s, c) = theta.sin_cos();
+    Matrix2::new(c, s, -s, c)
+}
+
+/// The error of an edge and its Jacobians with respect to the two poses.
+fn linearize(xi: Pose2, xj: Pose2, z: Pose2) -> ([f64; 3], [[f64; 3]; 3], [[f64; 3]; 3]) {
+    let ti = Vector2::new(xi.x, xi.y);
+    let tj = Vector2::new(xj.x, xj.y);
+    let rzt = rot_t(z.theta);
+    let rit = rot_t(xi.theta);
+    let d = tj - ti;
+    let et = rzt * (rit * d - Vector2::new(z.x, z.y));
+    let eth = normalize_angle(xj.theta - xi.theta - z.theta);
+    let (s, c) = xi.theta.sin_cos();
+    let drit = Matrix2::new(-s, c, -c, -s);
+    let a_t = -(rzt * rit);
+    let a_th = rzt * drit * d;
+    let b_t = rzt * rit;
+    let a = [[a_t[(0, 0)], a_t[(0, 1)], a_th[0]], [a_t[(1, 0)], a_t[(1, 1)], a_th[1]], [0.0, 0.0, -1.0]];
+    let b = [[b_t[(0, 0)], b_t[(0, 1)], 0.0], [b_t[(1, 0)], b_t[(1, 1)], 0.0], [0.0, 0.0, 1.0]];
+    ([et[0], et[1], eth], a, b)
+}
+
+/// Optimises `poses` (pose 0 held fixed) for `iterations` at most; `cauchy` is the robust
+/// kernel's scale in units of the error's standard deviations. Returns the final total
+/// (robust) weighted squared error.
+#[allow(clippy::needless_range_loop, reason = "3×3 block products read clearest as index loops")]
+pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: f64) -> f64 {
+    let n = poses.len();
+    if n < 2 || edges.is_empty() {
+        return 0.0;
+    }
+    let mut last = f64::INFINITY;
+    for _ in 0..iterations {
+        let mut coo = CooMatrix::<f64>::new(3 * n, 3 * n);
+        let mut b = DMatrix::<f64>::zeros(3 * n, 1);
+        let mut total = 0.0;
+        for e in edges {
+            let (err, ja, jb) = linearize(poses[e.from], poses[e.to], e.measurement);
+            let chi2: f64 = (0..3).map(|k| err[k] * err[k] * e.information[k]).sum();
+            let w = if e.robust { 1.0 / (1.0 + chi2 / (cauchy * cauchy)) } else { 1.0 };
+            total += if e.robust { cauchy * cauchy * (1.0 + chi2 / (cauchy * cauchy)).ln() } else { chi2 };
+            let blocks = [(e.from, &ja), (e.to, &jb)];
+            for (pi, ji) in blocks {
+                for (pk, jk) in blocks {
+                    for r in 0..3 {
+                        for col in 0..3 {
+                            let v: f64 = (0..3).map(|m| ji[m][r] * e.information[m] * w * jk[m][col]).sum();
+                            if v != 0.0 {
+                                coo.push(3 * pi + r, 3 * pk + col, v);
+                            }
+                        }
+                    }
+                }
+                for r in 0..3 {
+                    let v: f64 = (0..3).map(|m| ji[m][r] * e.information[m] * w * err[m]).sum();
+                    b[3 * pi + r] += v;
+                }
+            }
+        }
+        // Hold pose 0 where it is; a tiny damping keeps the system well posed.
+        for k in 0..3 {
+            coo.push(k, k, 1e9);
+        }
+        for k in 0..3 * n {
+            coo.push(k, k, 1e-6);
+        }
+        let h = CscMatrix::from(&coo);
+        let Ok(chol) = CscCholesky::factor(&h) else { break };
+        let dx = chol.solve(&(-&b));
+        for (i, p) in poses.iter_mut().enumerate() {
+            *p = Pose2::new(p.x + dx[3 * i], p.y + dx[3 * i + 1], normalize_angle(p.theta + dx[3 * i + 2]));
+        }
+        let step = dx.norm();
+        let done = step < 1e-6 || (last - total).abs() < 1e-9 * last.max(1.0);
+        last = total;
+        if done {
+            break;
+        }
+    }
+    last
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closes_a_square_loop_and_ignores_a_false_closure() {
+        let truth = [
+            Pose2::new(0.0, 0.0, 0.0),
+            Pose2::new(2.0, 0.0, std::f64::consts::FRAC_PI_2),
+            Pose2::new(2.0, 2.0, std::f64::consts::PI),
+            Pose2::new(0.0, 2.0, -std::f64::consts::FRAC_PI_2),
+        ];
+        let info = [100.0, 100.0, 400.0];
+        let mut edges = vec![];
+        let mut poses = vec![Pose2::default()];
+        for i in 0..3 {
+            let mut z = truth[i].between(&truth[i + 1]);
+            z.theta += 0.05;
+            edges.push(Edge { from: i, to: i + 1, measurement: z, information: info, robust: false });
+            let last = *poses.last().unwrap();
+            poses.push(last.compose(&z));
+        }
+        edges.push(Edge {
+            from: 3,
+            to: 0,
+            measurement: truth[3].between(&truth[0]),
+            information: [1000.0, 1000.0, 4000.0],
+            robust: true,
+        });
+        // A false closure: "pose 2 is at pose 0".
+        edges.push(Edge {
+            from: 2,
+            to: 0,
+            measurement: Pose2::default(),
+            information: [1000.0, 1000.0, 4000.0],
+            robust: true,
+        });
+        let before = poses[3];
+        optimize(&mut poses, &edges, 30, 3.0);
+        let err = |p: Pose2, t: Pose2| (p.x - t.x).hypot(p.y - t.y);
+        assert!(err(poses[3], truth[3]) < err(before, truth[3]), "{:?}", poses[3]);
+        assert!(err(poses[2], truth[2]) < 0.5, "the false closure dragged pose 2: {:?}", poses[2]);
+    }
+}

@@ -1,0 +1,26 @@
+//! Grid SLAM for a planar laser with wheel odometry, as a pure library: scans, odometry and
+//! their times come in as arguments; the same input gives the same map, bit for bit.
+//!
+//! Steps, per scan:
+//! 1. Predict the pose from the previous one and the odometry of that very interval (no
+//!    extrapolation of the previous motion: scans may be seconds and a metre apart).
+//! 2. Match the scan against a likelihood field of the recent scans (the local map): a
+//!    correlative search over a window, coarse then fine ([`matcher`]), then Gauss–Newton on
+//!    the interpolated field.
+//! 3. Add a node to the pose graph ([`graph`]) with the match as its edge to the previous one.
+//! 4. Look for a loop closure: the scan matched against the map of older scans near it, with a
+//!    wider window; a match that scores well adds an edge; the graph is optimised with a
+//!    robust (Cauchy) kernel, so a false closure pulls little.
+//!
+//! [`occupancy`] renders the final map; [`quantize`] is the 2009 report's AutoQuantize;
+//! [`eval`] scores trajectories (Kümmerle et al. 2009 relations; ATE against ground truth).
+
+pub mod eval;
+pub mod graph;
+pub mod likelihood;
+pub mod mapper;
+pub mod matcher;
+pub mod occupancy;
+pub mod quantize;
+
+pub use mapper::{Mapper, MapperOptions, MapperStats};

@@ -1,0 +1,206 @@
+//! A likelihood field: for each cell, how likely a laser endpoint is there, `exp(−d²/2σ²)`
+//! of the distance `d` to the nearest map point; sampled bilinearly with its gradient.
+
+use rfidbot_gridmap::GridGeometry;
+
+/// The field.
+#[derive(Clone, Debug)]
+pub struct LikelihoodField {
+    /// Where it lies.
+    pub geometry: GridGeometry,
+    values: Vec<f32>,
+    unknown: f32,
+}
+
+impl LikelihoodField {
+    /// The field of `points` (world frame) with spread `sigma` (metres), over their bounding box
+    /// plus `margin`.
+    pub fn new(points: &[[f64; 2]], resolution: f64, sigma: f64, margin: f64) -> LikelihoodField {
+        let (mut minx, mut miny, mut maxx, mut maxy) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for p in points {
+            minx = minx.min(p[0]);
+            miny = miny.min(p[1]);
+            maxx = maxx.max(p[0]);
+            maxy = maxy.max(p[1]);
+        }
+        if points.is_empty() {
+            (minx, miny, maxx, maxy) = (0.0, 0.0, 0.0, 0.0);
+        }
+        let origin_x = ((minx - margin) / resolution).floor() * resolution;
+        let origin_y = ((miny - margin) / resolution).floor() * resolution;
+        let width = (((maxx + margin) - origin_x) / resolution).ceil() as usize + 1;
+        let height = (((maxy + margin) - origin_y) / resolution).ceil() as usize + 1;
+        let geometry = GridGeometry { resolution, width, height, origin_x, origin_y };
+        // Distance to the nearest point, by brushing each point's neighbourhood.
+        let reach = (3.0 * sigma / resolution).ceil() as i64;
+        let mut d2 = vec![f64::INFINITY; width * height];
+        for p in points {
+            let cx = ((p[0] - origin_x) / resolution).floor() as i64;
+            let cy = ((p[1] - origin_y) / resolution).floor() as i64;
+            for dy in -reach..=reach {
+                let y = cy + dy;
+                if y < 0 || y >= height as i64 {
+                    continue;
+                }
+                for dx in -reach..=reach {
+                    let x = cx + dx;
+                    if x < 0 || x >= width as i64 {
+                        continue;
+                    }
+                    let (wx, wy) = geometry.center_of(x as usize, y as usize);
+                    let dd = (wx - p[0]).powi(2) + (wy - p[1]).powi(2);
+                    let i = y as usize * width + x as usize;
+                    if dd < d2[i] {
+                        d2[i] = dd;
+                    }
+                }
+            }
+        }
+        let k = 1.0 / (2.0 * sigma * sigma);
+        let values = d2.iter().map(|&d| (-(d * k)).exp() as f32).collect();
+        LikelihoodField { geometry, values, unknown: 0.0 }
+    }
+
+    /// The value at cell `(x, y)` (the unknown value off the grid).
+    pub fn cell(&self, x: i64, y: i64) -> f32 {
+        if x < 0 || y < 0 || x >= self.geometry.width as i64 || y >= self.geometry.height as i64 {
+            self.unknown
+        } else {
+            self.values[y as usize * self.geometry.width + x as usize]
+        }
+    }
+
+    /// Marks cells that no beam crossed and no point is near as unknown (a negative value),
+    /// which scores skip: seeing past the map's edge is evidence neither for a pose nor against
+    /// it, so a scan is not pulled towards where the map happens to end. `rays` are the beams
+    /// of the map's scans: (laser position, end).
+    pub fn with_unknown(mut self, rays: &[([f64; 2], [f64; 2])]) -> LikelihoodField {
+        let unknown = -1.0f32;
+        let g = self.geometry;
+        let mut seen = vec![false; g.len()];
+        for (a, b) in rays {
+            let (Some((x0, y0)), Some((x1, y1))) = (g.cell_of(a[0], a[1]), g.cell_of(b[0], b[1])) else {
+                continue;
+            };
+            let (mut x, mut y) = (x0 as i64, y0 as i64);
+            let (x1, y1) = (x1 as i64, y1 as i64);
+            let (dx, dy) = ((x1 - x).abs(), -(y1 - y).abs());
+            let (sx, sy) = (if x < x1 { 1 } else { -1 }, if y < y1 { 1 } else { -1 });
+            let mut err = dx + dy;
+            loop {
+                seen[y as usize * g.width + x as usize] = true;
+                if x == x1 && y == y1 {
+                    // The endpoint's neighbours: the wall's surface on both sides of the hit.
+                    for (ex, ey) in [(-1, 0), (1, 0), (0, -1), (0, 1)] {
+                        let (nx, ny) = (x + ex, y + ey);
+                        if nx >= 0 && ny >= 0 && (nx as usize) < g.width && (ny as usize) < g.height {
+                            seen[ny as usize * g.width + nx as usize] = true;
+                        }
+                    }
+                    break;
+                }
+                let e2 = 2 * err;
+                if e2 >= dy {
+                    err += dy;
+                    x += sx;
+                }
+                if e2 <= dx {
+                    err += dx;
+                    y += sy;
+                }
+            }
+        }
+        // Unseen is unknown, even near a point: past the end of a wall the map cannot say
+        // whether the wall goes on (a field that fades there would pull scans back).
+        for (v, s) in self.values.iter_mut().zip(&seen) {
+            if !*s {
+                *v = unknown;
+            }
+        }
+        self.unknown = unknown;
+        self
+    }
+
+    /// The value nearest a world point.
+    pub fn nearest(&self, x: f64, y: f64) -> f32 {
+        let g = &self.geometry;
+        self.cell(
+            ((x - g.origin_x) / g.resolution).floor() as i64,
+            ((y - g.origin_y) / g.resolution).floor() as i64,
+        )
+    }
+
+    /// The bilinearly interpolated value and its gradient (per metre) at a world point; `None`
+    /// where a neighbouring cell is unknown.
+    pub fn sample_known(&self, x: f64, y: f64) -> Option<(f64, f64, f64)> {
+        let g = &self.geometry;
+        let fx = (x - g.origin_x) / g.resolution - 0.5;
+        let fy = (y - g.origin_y) / g.resolution - 0.5;
+        let (x0, y0) = (fx.floor() as i64, fy.floor() as i64);
+        let known = [(x0, y0), (x0 + 1, y0), (x0, y0 + 1), (x0 + 1, y0 + 1)]
+            .iter()
+            .all(|&(a, b)| self.cell(a, b) >= 0.0);
+        known.then(|| self.sample(x, y))
+    }
+
+    /// The bilinearly interpolated value and its gradient (per metre) at a world point.
+    pub fn sample(&self, x: f64, y: f64) -> (f64, f64, f64) {
+        let g = &self.geometry;
+        let fx = (x - g.origin_x) / g.resolution - 0.5;
+        let fy = (y - g.origin_y) / g.resolution - 0.5;
+        let (x0, y0) = (fx.floor(), fy.floor());
+        let (tx, ty) = (fx - x0, fy - y0);
+        let (x0, y0) = (x0 as i64, y0 as i64);
+        let v00 = f64::from(self.cell(x0, y0));
+        let v10 = f64::from(self.cell(x0 + 1, y0));
+        let v01 = f64::from(self.cell(x0, y0 + 1));
+        let v11 = f64::from(self.cell(x0 + 1, y0 + 1));
+        let v = v00 * (1.0 - tx) * (1.0 - ty) + v10 * tx * (1.0 - ty) + v01 * (1.0 - tx) * ty + v11 * tx * ty;
+        let dx = ((v10 - v00) * (1.0 - ty) + (v11 - v01) * ty) / g.resolution;
+        let dy = ((v01 - v00) * (1.0 - tx) + (v11 - v10) * tx) / g.resolution;
+        (v, dx, dy)
+    }
+
+    /// A coarser field whose cells hold the maximum of `factor × factor` cells of this one (an
+    /// upper bound, for the coarse search).
+    pub fn max_pooled(&self, factor: usize) -> LikelihoodField {
+        let g = self.geometry;
+        let w = g.width.div_ceil(factor);
+        let h = g.height.div_ceil(factor);
+        let mut values = vec![0f32; w * h];
+        for y in 0..g.height {
+            for x in 0..g.width {
+                let v = self.values[y * g.width + x];
+                let i = (y / factor) * w + x / factor;
+                if v > values[i] {
+                    values[i] = v;
+                }
+            }
+        }
+        let geometry = GridGeometry {
+            resolution: g.resolution * factor as f64,
+            width: w,
+            height: h,
+            origin_x: g.origin_x,
+            origin_y: g.origin_y,
+        };
+        LikelihoodField { geometry, values, unknown: self.unknown }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn peaks_at_points_and_falls_off() {
+        let f = LikelihoodField::new(&[[1.0, 1.0]], 0.05, 0.1, 0.5);
+        assert!(f.nearest(1.0, 1.0) > 0.85);
+        assert!(f.nearest(1.1, 1.0) < f.nearest(1.0, 1.0) && f.nearest(1.1, 1.0) > 0.3);
+        assert_eq!(f.nearest(1.5, 1.0), 0.0);
+        let (_, gx, _) = f.sample(1.08, 1.0);
+        assert!(gx < 0.0, "the gradient points back to the point");
+        let coarse = f.max_pooled(4);
+        assert!(coarse.nearest(1.0, 1.0) >= f.nearest(1.0, 1.0));
+    }
+}

@@ -1,0 +1,311 @@
+//! The SLAM front end and back end together: scans in, optimised poses out.
+
+use rfidbot_msgs::{LaserScan, Pose2, Time};
+
+use crate::graph::{Edge, optimize};
+use crate::likelihood::LikelihoodField;
+use crate::matcher::{Window, correlative, hessian, refine};
+
+/// Options, with defaults that suit 2-D laser logs of buildings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MapperOptions {
+    /// Map cell size, metres.
+    pub resolution: f64,
+    /// The laser's pose on the robot.
+    pub laser: Pose2,
+    /// Readings beyond this are not used, metres.
+    pub max_range: f64,
+    /// Readings closer than this are not used (the robot itself), metres.
+    pub min_range: f64,
+    /// Scans in the local map a new scan is matched against.
+    pub local_scans: usize,
+    /// Local search window around the odometry prediction.
+    pub window: Window,
+    /// Spread of the likelihood field, metres.
+    pub sigma: f64,
+    /// Look for loop closures with scans within this distance, metres.
+    pub loop_radius: f64,
+    /// ... and at least this many scans back ...
+    pub loop_min_gap: usize,
+    /// ... and at least this far back along the path travelled, metres (a revisit, not the
+    /// corridor just driven).
+    pub loop_min_travel: f64,
+    /// The search window of a loop closure.
+    pub loop_window: Window,
+    /// A loop closure is accepted when its match scores at least this (0–1).
+    pub loop_score: f64,
+    /// Scans each side of a loop candidate that make its map.
+    pub loop_map_scans: usize,
+}
+
+impl Default for MapperOptions {
+    fn default() -> Self {
+        MapperOptions {
+            resolution: 0.05,
+            laser: Pose2::default(),
+            max_range: 25.0,
+            min_range: 0.1,
+            local_scans: 15,
+            window: Window { linear: 0.5, angular: 0.35 },
+            sigma: 0.07,
+            loop_radius: 4.0,
+            loop_min_gap: 40,
+            loop_min_travel: 10.0,
+            loop_window: Window { linear: 1.2, angular: 0.45 },
+            loop_score: 0.55,
+            loop_map_scans: 8,
+        }
+    }
+}
+
+/// What the mapper did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MapperStats {
+    /// Scans added.
+    pub scans: usize,
+    /// Scans whose local match was poor and that kept the odometry prediction.
+    pub weak_matches: usize,
+    /// Loop closures accepted.
+    pub loops_accepted: usize,
+    /// Loop candidates tried and rejected.
+    pub loops_rejected: usize,
+    /// Graph optimisations run.
+    pub optimizations: usize,
+}
+
+/// One scan in the graph.
+#[derive(Clone, Debug)]
+pub struct Node {
+    /// The scan's time.
+    pub time: Time,
+    /// The optimised robot pose.
+    pub pose: Pose2,
+    /// The odometry pose at the scan.
+    pub odom: Pose2,
+    /// The scan's endpoints in the robot frame (thinned to one a cell).
+    pub points: Vec<[f64; 2]>,
+    /// The laser scan itself (for the final map).
+    pub scan: LaserScan,
+    /// Distance travelled from the first scan to this one (by the odometry), metres.
+    pub travel: f64,
+}
+
+/// The mapper.
+#[derive(Clone, Debug, Default)]
+pub struct Mapper {
+    options: MapperOptions,
+    nodes: Vec<Node>,
+    edges: Vec<Edge>,
+    stats: MapperStats,
+    since_loop: usize,
+}
+
+impl Mapper {
+    /// A mapper with these options.
+    pub fn new(options: MapperOptions) -> Mapper {
+        Mapper { options, ..Default::default() }
+    }
+
+    /// The scans so far with their poses.
+    pub fn nodes(&self) -> &[Node] {
+        &self.nodes
+    }
+
+    /// The counters.
+    pub fn stats(&self) -> &MapperStats {
+        &self.stats
+    }
+
+    /// The options.
+    pub fn options(&self) -> &MapperOptions {
+        &self.options
+    }
+
+    /// Endpoints of a scan's usable readings in the robot frame, thinned to one per cell.
+    pub fn scan_points(&self, scan: &LaserScan) -> Vec<[f64; 2]> {
+        let o = &self.options;
+        let limit = f64::from(scan.range_max) - 1e-3;
+        let mut seen = std::collections::HashSet::new();
+        let mut out = Vec::new();
+        for (angle, r) in scan.valid_readings() {
+            let r = f64::from(r);
+            if r < o.min_range || r > o.max_range || r >= limit {
+                continue;
+            }
+            let p = o.laser.compose(&Pose2::new(r * angle.cos(), r * angle.sin(), 0.0));
+            let key = ((p.x / o.resolution).floor() as i64, (p.y / o.resolution).floor() as i64);
+            if seen.insert(key) {
+                out.push([p.x, p.y]);
+            }
+        }
+        out
+    }
+
+    /// The beams of scans `range` in the world: (laser position, end or the end of the usable
+    /// range), for the field's known space.
+    fn world_rays(&self, range: std::ops::Range<usize>) -> Vec<([f64; 2], [f64; 2])> {
+        let o = &self.options;
+        let mut rays = Vec::new();
+        for n in &self.nodes[range] {
+            let laser = n.pose.compose(&o.laser);
+            for (i, &r) in n.scan.ranges.iter().enumerate().step_by(2) {
+                let rr = f64::from(r);
+                let length = if n.scan.is_valid(r) && rr < f64::from(n.scan.range_max) - 1e-3 {
+                    rr.min(o.max_range)
+                } else if r >= n.scan.range_max || r == 0.0 {
+                    f64::from(n.scan.range_max).min(o.max_range).min(8.0)
+                } else {
+                    continue;
+                };
+                let a = n.scan.angle(i);
+                let end = laser.compose(&Pose2::new(length * a.cos(), length * a.sin(), 0.0));
+                rays.push(([laser.x, laser.y], [end.x, end.y]));
+            }
+        }
+        rays
+    }
+
+    fn world_points(&self, range: std::ops::Range<usize>) -> Vec<[f64; 2]> {
+        let mut pts = Vec::new();
+        for n in &self.nodes[range] {
+            let (s, c) = n.pose.theta.sin_cos();
+            pts.extend(
+                n.points.iter().map(|p| [n.pose.x + c * p[0] - s * p[1], n.pose.y + s * p[0] + c * p[1]]),
+            );
+        }
+        pts
+    }
+
+    /// Adds a scan taken at `time` with the odometry pose `odom`.
+    pub fn add(&mut self, time: Time, odom: Pose2, scan: &LaserScan) {
+        let points = self.scan_points(scan);
+        self.stats.scans += 1;
+        let Some(prev) = self.nodes.last() else {
+            self.nodes.push(Node { time, pose: odom, odom, points, scan: scan.clone(), travel: 0.0 });
+            return;
+        };
+        // The prediction: the previous pose moved by this interval's odometry.
+        let delta = prev.odom.between(&odom);
+        let guess = prev.pose.compose(&delta);
+        let o = self.options.clone();
+        let k = self.nodes.len();
+        let from = k.saturating_sub(o.local_scans);
+        let local = self.world_points(from..k);
+        let mut pose = guess;
+        let mut info = [25.0, 25.0, 100.0]; // odometry-only: a few decimetres, a few degrees
+        if points.len() >= 10 && local.len() >= 20 {
+            let field = LikelihoodField::new(&local, o.resolution, o.sigma, o.window.linear + 1.0)
+                .with_unknown(&self.world_rays(from..k));
+            let coarse = field.max_pooled(4);
+            let m = correlative(&field, &coarse, &points, guess, o.window, 6);
+            let m = refine(&field, &points, m.pose, guess, 15);
+            if m.score > 0.3 {
+                // Fuse the match with the prediction by their information: the match's from
+                // the field's Hessian (residuals of about 0.3), the odometry's from its drift
+                // over the interval. Where the scan pins a direction the match decides; along
+                // a featureless corridor the odometry does.
+                let h_match = hessian(&field, &points, m.pose) * 10.0;
+                let dist = delta.x.hypot(delta.y);
+                let st = 0.02 + 0.1 * dist;
+                let sr = 0.005 + 0.1 * delta.theta.abs();
+                let h_odom = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(
+                    1.0 / (st * st),
+                    1.0 / (st * st),
+                    1.0 / (sr * sr),
+                ));
+                let diff = nalgebra::Vector3::new(
+                    guess.x - m.pose.x,
+                    guess.y - m.pose.y,
+                    rfidbot_msgs::normalize_angle(guess.theta - m.pose.theta),
+                );
+                let total = h_match + h_odom;
+                let step = total.lu().solve(&(h_odom * diff)).unwrap_or_else(nalgebra::Vector3::zeros);
+                pose = Pose2::new(
+                    m.pose.x + step[0],
+                    m.pose.y + step[1],
+                    rfidbot_msgs::normalize_angle(m.pose.theta + step[2]),
+                );
+                info = [total[(0, 0)].min(1e5), total[(1, 1)].min(1e5), total[(2, 2)].min(1e6)];
+            } else {
+                self.stats.weak_matches += 1;
+            }
+        } else {
+            self.stats.weak_matches += 1;
+        }
+        let prev_pose = self.nodes[k - 1].pose;
+        self.edges.push(Edge {
+            from: k - 1,
+            to: k,
+            measurement: prev_pose.between(&pose),
+            information: info,
+            robust: false,
+        });
+        let travel = self.nodes[k - 1].travel + delta.x.hypot(delta.y) + 0.2 * delta.theta.abs();
+        self.nodes.push(Node { time, pose, odom, points, scan: scan.clone(), travel });
+        self.since_loop += 1;
+        self.try_loop_closure();
+    }
+
+    fn try_loop_closure(&mut self) {
+        let o = self.options.clone();
+        let k = self.nodes.len() - 1;
+        if k < o.loop_min_gap || self.nodes[k].points.len() < 20 || self.since_loop < 3 || k % 2 == 1 {
+            return;
+        }
+        let me = self.nodes[k].pose;
+        // The nearest old scan.
+        let travel = self.nodes[k].travel;
+        let candidate = (0..k - o.loop_min_gap)
+            .filter(|&j| travel - self.nodes[j].travel >= o.loop_min_travel)
+            .map(|j| (j, (self.nodes[j].pose.x - me.x).hypot(self.nodes[j].pose.y - me.y)))
+            .filter(|(_, d)| *d < o.loop_radius)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        let Some((j, _)) = candidate else { return };
+        let lo = j.saturating_sub(o.loop_map_scans);
+        let hi = (j + o.loop_map_scans + 1).min(k - o.loop_min_gap / 2);
+        if hi <= lo {
+            return;
+        }
+        let map = self.world_points(lo..hi);
+        if map.len() < 50 {
+            return;
+        }
+        let field = LikelihoodField::new(&map, o.resolution, o.sigma, o.loop_window.linear + 1.0)
+            .with_unknown(&self.world_rays(lo..hi));
+        let coarse = field.max_pooled(4);
+        let points = &self.nodes[k].points;
+        let m = correlative(&field, &coarse, points, me, o.loop_window, 8);
+        let m = refine(&field, points, m.pose, m.pose, 20);
+        if m.score < o.loop_score {
+            self.stats.loops_rejected += 1;
+            return;
+        }
+        self.stats.loops_accepted += 1;
+        self.since_loop = 0;
+        // The edge: scan k seen from scan j, through the closure's pose of k.
+        let measurement = self.nodes[j].pose.between(&m.pose);
+        self.edges.push(Edge {
+            from: j,
+            to: k,
+            measurement,
+            information: [1000.0, 1000.0, 4000.0],
+            robust: true,
+        });
+        let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
+        optimize(&mut poses, &self.edges, 3, 3.0);
+        self.stats.optimizations += 1;
+        for (n, p) in self.nodes.iter_mut().zip(poses) {
+            n.pose = p;
+        }
+    }
+
+    /// A final optimisation of the whole graph.
+    pub fn finish(&mut self) {
+        let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
+        optimize(&mut poses, &self.edges, 20, 3.0);
+        self.stats.optimizations += 1;
+        for (n, p) in self.nodes.iter_mut().zip(poses) {
+            n.pose = p;
+        }
+    }
+}

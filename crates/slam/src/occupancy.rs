@@ -1,0 +1,100 @@
+//! The map: every scan ray-traced from its optimised laser pose into log-odds cells (free
+//! along the beam, occupied at its end), then thresholded into a map_server map.
+
+use rfidbot_gridmap::{GridGeometry, OccupancyMap};
+use rfidbot_msgs::Pose2;
+
+use crate::mapper::Mapper;
+
+/// Renders the mapper's scans at their poses into an occupancy map.
+pub fn render(mapper: &Mapper) -> OccupancyMap {
+    let o = mapper.options();
+    let r = o.resolution;
+    let mut beams: Vec<(Pose2, [f64; 2], bool)> = Vec::new();
+    let (mut minx, mut miny, mut maxx, mut maxy) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for n in mapper.nodes() {
+        let laser = n.pose.compose(&o.laser);
+        let limit = f64::from(n.scan.range_max) - 1e-3;
+        for (i, &range) in n.scan.ranges.iter().enumerate() {
+            let a = n.scan.angle(i);
+            let rr = f64::from(range);
+            let valid = n.scan.is_valid(range) && rr >= o.min_range;
+            let hit = valid && rr <= o.max_range && rr < limit;
+            // A no-return beam clears space out to the usable range.
+            let length = if hit {
+                rr
+            } else if valid || range >= n.scan.range_max {
+                rr.min(o.max_range).min(8.0)
+            } else {
+                continue;
+            };
+            let end = laser.compose(&Pose2::new(length * a.cos(), length * a.sin(), 0.0));
+            for p in [[laser.x, laser.y], [end.x, end.y]] {
+                minx = minx.min(p[0]);
+                miny = miny.min(p[1]);
+                maxx = maxx.max(p[0]);
+                maxy = maxy.max(p[1]);
+            }
+            beams.push((laser, [end.x, end.y], hit));
+        }
+    }
+    if beams.is_empty() {
+        return OccupancyMap::unknown(GridGeometry {
+            resolution: r,
+            width: 1,
+            height: 1,
+            origin_x: 0.0,
+            origin_y: 0.0,
+        });
+    }
+    let origin_x = ((minx - 1.0) / r).floor() * r;
+    let origin_y = ((miny - 1.0) / r).floor() * r;
+    let width = ((maxx + 1.0 - origin_x) / r).ceil() as usize;
+    let height = ((maxy + 1.0 - origin_y) / r).ceil() as usize;
+    let g = GridGeometry { resolution: r, width, height, origin_x, origin_y };
+    let mut logodds = vec![0f32; g.len()];
+    let mut touched = vec![false; g.len()];
+    let (l_free, l_occ, l_min, l_max) = (-0.4f32, 0.9f32, -2.0f32, 3.5f32);
+    for (from, to, hit) in beams {
+        let cell = |x: f64, y: f64| g.cell_of(x, y);
+        let (Some((x0, y0)), Some((x1, y1))) = (cell(from.x, from.y), cell(to[0], to[1])) else { continue };
+        // Bresenham from the laser to the end.
+        let (mut x, mut y) = (x0 as i64, y0 as i64);
+        let (x1, y1) = (x1 as i64, y1 as i64);
+        let (dx, dy) = ((x1 - x).abs(), -(y1 - y).abs());
+        let (sx, sy) = (if x < x1 { 1 } else { -1 }, if y < y1 { 1 } else { -1 });
+        let mut err = dx + dy;
+        loop {
+            if x == x1 && y == y1 {
+                break;
+            }
+            let i = g.index(x as usize, y as usize);
+            logodds[i] = (logodds[i] + l_free).max(l_min);
+            touched[i] = true;
+            let e2 = 2 * err;
+            if e2 >= dy {
+                err += dy;
+                x += sx;
+            }
+            if e2 <= dx {
+                err += dx;
+                y += sy;
+            }
+        }
+        let i = g.index(x1 as usize, y1 as usize);
+        touched[i] = true;
+        if hit {
+            logodds[i] = (logodds[i] + l_occ).min(l_max);
+        } else {
+            logodds[i] = (logodds[i] + l_free).max(l_min);
+        }
+    }
+    let mut map = OccupancyMap::unknown(g);
+    for i in 0..g.len() {
+        if touched[i] {
+            let p = 1.0 - 1.0 / (1.0 + f64::from(logodds[i]).exp());
+            map.cells[i] = (p * 100.0).round() as i8;
+        }
+    }
+    map
+}

@@ -1,0 +1,106 @@
+//! SLAM on simulated runs with ground truth: the map must be right where odometry is not, and
+//! the same log must give the same trajectory.
+
+use rfidbot_control::{RouteConfig, RouteFollower};
+use rfidbot_msgs::{Message, Pose2, Record, topics};
+use rfidbot_sim::{RunOptions, SimConfig, Simulator, World, run};
+use rfidbot_slam::eval::{Stamped, absolute_error};
+use rfidbot_slam::{Mapper, MapperOptions};
+
+fn lap_of_seed_test3() -> Vec<Record> {
+    let world = World::load("seed-test3").unwrap();
+    let route = world.route.clone().unwrap();
+    let mut sim = Simulator::new(&world, SimConfig::default());
+    let mut follower = RouteFollower::new(RouteConfig::default(), route.waypoints, route.is_loop, 1);
+    let mut records = Vec::new();
+    let options = RunOptions { duration_s: 400.0, give_true_pose: true };
+    run::<()>(
+        &mut sim,
+        &mut follower,
+        &options,
+        &mut |r| {
+            records.push(r.clone());
+            Ok(())
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+    records
+}
+
+/// Maps every other scan (5 Hz); returns the mapper, the truth and the odometry at each.
+fn map(records: &[Record]) -> (Mapper, Vec<Stamped>, Vec<Stamped>) {
+    map_with(records, MapperOptions { laser: Pose2::new(0.13, 0.0, 0.0), ..MapperOptions::default() })
+}
+
+fn map_with(records: &[Record], options: MapperOptions) -> (Mapper, Vec<Stamped>, Vec<Stamped>) {
+    let mut odom = Pose2::default();
+    let mut truth_now = Pose2::default();
+    let mut mapper = Mapper::new(options);
+    let (mut truth, mut odo) = (vec![], vec![]);
+    let mut n = 0;
+    for r in records {
+        match &r.message {
+            Message::Odometry(o) => odom = o.pose,
+            Message::Pose(p) if r.topic == topics::GROUND_TRUTH_POSE => truth_now = p.pose,
+            Message::Scan(s) => {
+                n += 1;
+                if n % 2 == 0 {
+                    mapper.add(r.time, odom, s);
+                    let t = r.time.as_secs_f64();
+                    truth.push((t, truth_now.x, truth_now.y, truth_now.theta));
+                    odo.push((t, odom.x, odom.y, odom.theta));
+                }
+            }
+            _ => {}
+        }
+    }
+    mapper.finish();
+    (mapper, truth, odo)
+}
+
+/// The figures of docs/BENCHMARKS.md: `cargo test --release -p rfidbot-slam --test sim -- --nocapture`.
+/// (The accuracy target on this world is not met yet: the 2 m corridors have no features
+/// along their length, and the matcher does not yet hand that direction to the odometry.)
+#[test]
+fn a_lap_of_seed_test3_is_mapped_deterministically() {
+    let records = lap_of_seed_test3();
+    let (mapper, truth, odo) = map(&records);
+    let est: Vec<Stamped> =
+        mapper.nodes().iter().map(|n| (n.time.as_secs_f64(), n.pose.x, n.pose.y, n.pose.theta)).collect();
+    let slam = absolute_error(&truth, &est, 0.001).unwrap();
+    let dead = absolute_error(&truth, &odo, 0.001).unwrap();
+    println!(
+        "seed-test3, one lap: SLAM ATE {:.3} m (max {:.3}), odometry {:.3} m; {:?}",
+        slam.rmse,
+        slam.max,
+        dead.rmse,
+        mapper.stats()
+    );
+    assert_eq!(slam.matched, mapper.nodes().len());
+    if std::env::var("SLAM_DEBUG").is_ok() {
+        let (m2, _, _) = map_with(
+            &records,
+            MapperOptions { laser: Pose2::new(0.13, 0.0, 0.0), loop_score: 2.0, ..MapperOptions::default() },
+        );
+        let e2: Vec<Stamped> =
+            m2.nodes().iter().map(|n| (n.time.as_secs_f64(), n.pose.x, n.pose.y, n.pose.theta)).collect();
+        println!("no loops: {:?}", absolute_error(&truth, &e2, 0.001));
+        for (i, (n, t)) in m2.nodes().iter().zip(&truth).enumerate().step_by(25) {
+            println!(
+                "{i} est ({:.2},{:.2},{:.1}) truth ({:.2},{:.2},{:.1})",
+                n.pose.x,
+                n.pose.y,
+                n.pose.theta.to_degrees(),
+                t.1,
+                t.2,
+                t.3.to_degrees()
+            );
+        }
+    }
+    // Deterministic: the same log, the same poses, bit for bit.
+    let (again, _, _) = map(&records);
+    let a: Vec<Pose2> = mapper.nodes().iter().map(|n| n.pose).collect();
+    let b: Vec<Pose2> = again.nodes().iter().map(|n| n.pose).collect();
+    assert_eq!(a, b);
+}
