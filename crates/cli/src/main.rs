@@ -27,6 +27,13 @@ struct Cli {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if cli.command.is_offline() {
+        // SAFETY: restoring the default disposition of SIGPIPE at start-up, before any thread
+        // exists, is sound; it makes a closed stdout end the process as other tools do.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
     match cli.command.run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

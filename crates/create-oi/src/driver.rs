@@ -36,34 +36,10 @@ impl DriverConfig {
 }
 
 /// What the driver reports.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Output {
-    /// A record for the bus.
-    Record(Record),
-    /// A change worth telling the user.
-    Notice(Notice),
-}
+pub type Output = rfidbot_serial::Output<Event, SessionStats>;
 
-/// Something that happened to the robot or its port.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Notice {
-    /// The port could not be opened.
-    OpenFailed {
-        /// The port.
-        port: String,
-        /// Why, with a hint.
-        reason: String,
-    },
-    /// The port went away or failed.
-    Disconnected {
-        /// Why.
-        reason: String,
-    },
-    /// A session event other than odometry and state (those become records).
-    Session(Event),
-    /// Counters, about once a second.
-    Stats(SessionStats),
-}
+/// Something that happened to the robot or its port (odometry and state become records).
+pub type Notice = rfidbot_serial::Notice<Event, SessionStats>;
 
 /// Runs the robot until `shutdown` turns true; velocity commands come on `commands`.
 pub async fn run(
@@ -85,11 +61,11 @@ pub async fn run(
                     .send(Output::Notice(Notice::OpenFailed { port: config.port.clone(), reason }))
                     .await
                     .is_err()
-                    || sleep_or_shutdown(backoff, &mut shutdown).await
+                    || rfidbot_serial::sleep_or_shutdown(backoff, &mut shutdown).await
                 {
                     return;
                 }
-                backoff = (backoff * 2).min(Duration::from_secs(8));
+                backoff = rfidbot_serial::next_backoff(backoff);
                 continue;
             }
             Err(_) => return,
@@ -97,17 +73,10 @@ pub async fn run(
         backoff = config.reopen_backoff;
         let Some(reason) = run_link(&config, link, &mut commands, &out, &mut shutdown).await else { return };
         if out.send(Output::Notice(Notice::Disconnected { reason })).await.is_err()
-            || sleep_or_shutdown(backoff, &mut shutdown).await
+            || rfidbot_serial::sleep_or_shutdown(backoff, &mut shutdown).await
         {
             return;
         }
-    }
-}
-
-async fn sleep_or_shutdown(d: Duration, shutdown: &mut watch::Receiver<bool>) -> bool {
-    tokio::select! {
-        _ = tokio::time::sleep(d) => *shutdown.borrow(),
-        _ = shutdown.changed() => true,
     }
 }
 

@@ -40,34 +40,10 @@ impl DriverConfig {
 }
 
 /// What the driver reports.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Output {
-    /// A record for the bus.
-    Record(Record),
-    /// A change worth telling the user.
-    Notice(Notice),
-}
+pub type Output = rfidbot_serial::Output<Event, DriverStats>;
 
 /// Something that happened to the reader or its port.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Notice {
-    /// The port could not be opened.
-    OpenFailed {
-        /// The port.
-        port: String,
-        /// Why, with a hint where one helps.
-        reason: String,
-    },
-    /// The port went away or failed.
-    Disconnected {
-        /// Why.
-        reason: String,
-    },
-    /// A session event.
-    Session(Event),
-    /// Counters, after each read cycle.
-    Stats(DriverStats),
-}
+pub type Notice = rfidbot_serial::Notice<Event, DriverStats>;
 
 /// The driver's counters.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -112,11 +88,11 @@ pub async fn run(config: DriverConfig, out: mpsc::Sender<Output>, mut shutdown: 
                     .send(Output::Notice(Notice::OpenFailed { port: config.port.clone(), reason }))
                     .await
                     .is_err()
-                    || sleep_or_shutdown(backoff, &mut shutdown).await
+                    || rfidbot_serial::sleep_or_shutdown(backoff, &mut shutdown).await
                 {
                     return;
                 }
-                backoff = (backoff * 2).min(Duration::from_secs(8));
+                backoff = rfidbot_serial::next_backoff(backoff);
                 continue;
             }
             Err(_) => return,
@@ -128,18 +104,10 @@ pub async fn run(config: DriverConfig, out: mpsc::Sender<Output>, mut shutdown: 
         backoff = config.reopen_backoff;
         let Some(reason) = run_link(&config, link, &out, &mut shutdown, &mut stats).await else { return };
         if out.send(Output::Notice(Notice::Disconnected { reason })).await.is_err()
-            || sleep_or_shutdown(backoff, &mut shutdown).await
+            || rfidbot_serial::sleep_or_shutdown(backoff, &mut shutdown).await
         {
             return;
         }
-    }
-}
-
-/// Sleeps for `d`; true if shutdown was asked for meanwhile.
-pub async fn sleep_or_shutdown(d: Duration, shutdown: &mut watch::Receiver<bool>) -> bool {
-    tokio::select! {
-        _ = tokio::time::sleep(d) => *shutdown.borrow(),
-        _ = shutdown.changed() => true,
     }
 }
 

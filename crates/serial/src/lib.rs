@@ -190,3 +190,47 @@ impl Drop for PtyLink {
         let _ = std::fs::remove_file(&self.path);
     }
 }
+
+/// What a device driver reports: records for the bus and notices for people.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Output<E, S> {
+    /// A record for the bus.
+    Record(rfidbot_msgs::Record),
+    /// Something worth telling.
+    Notice(Notice<E, S>),
+}
+
+/// Something that happened to a device or its connection; `E` are the device session's
+/// events, `S` its counters.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Notice<E, S> {
+    /// The port (or address) could not be opened.
+    OpenFailed {
+        /// The port.
+        port: String,
+        /// Why, with a hint where one helps.
+        reason: String,
+    },
+    /// The connection went away or failed.
+    Disconnected {
+        /// Why.
+        reason: String,
+    },
+    /// A session event.
+    Session(E),
+    /// Counters.
+    Stats(S),
+}
+
+/// Sleeps for `d`; true if shutdown was asked for meanwhile (or before).
+pub async fn sleep_or_shutdown(d: Duration, shutdown: &mut tokio::sync::watch::Receiver<bool>) -> bool {
+    tokio::select! {
+        _ = tokio::time::sleep(d) => *shutdown.borrow(),
+        _ = shutdown.changed() => true,
+    }
+}
+
+/// The next wait after a failed connection: doubled, at most 8 s.
+pub fn next_backoff(d: Duration) -> Duration {
+    (d * 2).min(Duration::from_secs(8))
+}

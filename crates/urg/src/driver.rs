@@ -48,34 +48,10 @@ impl DriverConfig {
 }
 
 /// What the driver reports.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Output {
-    /// A record for the bus.
-    Record(Record),
-    /// A change worth telling the user.
-    Notice(Notice),
-}
+pub type Output = rfidbot_serial::Output<Event, SessionStats>;
 
-/// Something that happened to the scanner or its connection.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Notice {
-    /// The connection could not be made.
-    OpenFailed {
-        /// Port or address.
-        port: String,
-        /// Why.
-        reason: String,
-    },
-    /// The connection went away.
-    Disconnected {
-        /// Why.
-        reason: String,
-    },
-    /// A session event other than scans (those become records).
-    Session(Event),
-    /// Counters, about once a second.
-    Stats(SessionStats),
-}
+/// Something that happened to the scanner or its connection (scans become records).
+pub type Notice = rfidbot_serial::Notice<Event, SessionStats>;
 
 enum Transport {
     Serial(Link),
@@ -136,28 +112,21 @@ pub async fn run(config: DriverConfig, out: mpsc::Sender<Output>, mut shutdown: 
                     .send(Output::Notice(Notice::OpenFailed { port: config.port.clone(), reason }))
                     .await
                     .is_err()
-                    || sleep_or_shutdown(backoff, &mut shutdown).await
+                    || rfidbot_serial::sleep_or_shutdown(backoff, &mut shutdown).await
                 {
                     return;
                 }
-                backoff = (backoff * 2).min(Duration::from_secs(8));
+                backoff = rfidbot_serial::next_backoff(backoff);
                 continue;
             }
         };
         backoff = config.reopen_backoff;
         let Some(reason) = run_transport(&config, transport, &out, &mut shutdown).await else { return };
         if out.send(Output::Notice(Notice::Disconnected { reason })).await.is_err()
-            || sleep_or_shutdown(backoff, &mut shutdown).await
+            || rfidbot_serial::sleep_or_shutdown(backoff, &mut shutdown).await
         {
             return;
         }
-    }
-}
-
-async fn sleep_or_shutdown(d: Duration, shutdown: &mut watch::Receiver<bool>) -> bool {
-    tokio::select! {
-        _ = tokio::time::sleep(d) => *shutdown.borrow(),
-        _ = shutdown.changed() => true,
     }
 }
 

@@ -36,6 +36,13 @@ pub enum Command {
 }
 
 impl Command {
+    /// Whether the command only reads and writes files and the terminal: such commands end
+    /// quietly when their output pipe closes (`rfidbot info log | head`), as command-line
+    /// tools do. Commands that talk to devices over sockets must not die of SIGPIPE.
+    pub fn is_offline(&self) -> bool {
+        !matches!(self, Command::Run(_) | Command::Mock(_) | Command::Probe(_) | Command::Replay(_))
+    }
+
     /// Runs the subcommand.
     pub fn run(self) -> Result<()> {
         match self {
