@@ -14,7 +14,7 @@ impl Status {
     /// Invalid opcode; also "already in the application" for Boot Firmware, and the
     /// bootloader's answer to application commands.
     pub const INVALID_OPCODE: Status = Status(0x0101);
-    /// Opcode not implemented.
+    /// The reader does not implement this opcode.
     pub const UNIMPLEMENTED_OPCODE: Status = Status(0x0102);
     /// Power too high.
     pub const POWER_TOO_HIGH: Status = Status(0x0103);
@@ -24,7 +24,7 @@ impl Status {
     pub const INVALID_PARAMETER: Status = Status(0x0105);
     /// Power too low.
     pub const POWER_TOO_LOW: Status = Status(0x0106);
-    /// Feature not implemented.
+    /// The reader does not implement this feature.
     pub const UNIMPLEMENTED_FEATURE: Status = Status(0x0109);
     /// Invalid baud rate.
     pub const INVALID_BAUD_RATE: Status = Status(0x010A);

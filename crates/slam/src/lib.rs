@@ -22,5 +22,6 @@ pub mod mapper;
 pub mod matcher;
 pub mod occupancy;
 pub mod quantize;
+pub mod raster;
 
 pub use mapper::{Mapper, MapperOptions, MapperStats};

@@ -82,12 +82,8 @@ impl LikelihoodField {
             let (Some((x0, y0)), Some((x1, y1))) = (g.cell_of(a[0], a[1]), g.cell_of(b[0], b[1])) else {
                 continue;
             };
-            let (mut x, mut y) = (x0 as i64, y0 as i64);
             let (x1, y1) = (x1 as i64, y1 as i64);
-            let (dx, dy) = ((x1 - x).abs(), -(y1 - y).abs());
-            let (sx, sy) = (if x < x1 { 1 } else { -1 }, if y < y1 { 1 } else { -1 });
-            let mut err = dx + dy;
-            loop {
+            crate::raster::line(x0 as i64, y0 as i64, x1, y1, |x, y| {
                 seen[y as usize * g.width + x as usize] = true;
                 if x == x1 && y == y1 {
                     // The endpoint's neighbours: the wall's surface on both sides of the hit.
@@ -97,18 +93,8 @@ impl LikelihoodField {
                             seen[ny as usize * g.width + nx as usize] = true;
                         }
                     }
-                    break;
                 }
-                let e2 = 2 * err;
-                if e2 >= dy {
-                    err += dy;
-                    x += sx;
-                }
-                if e2 <= dx {
-                    err += dx;
-                    y += sy;
-                }
-            }
+            });
         }
         // Unseen is unknown, even near a point: past the end of a wall the map cannot say
         // whether the wall goes on (a field that fades there would pull scans back).

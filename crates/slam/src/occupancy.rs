@@ -58,29 +58,15 @@ pub fn render(mapper: &Mapper) -> OccupancyMap {
     for (from, to, hit) in beams {
         let cell = |x: f64, y: f64| g.cell_of(x, y);
         let (Some((x0, y0)), Some((x1, y1))) = (cell(from.x, from.y), cell(to[0], to[1])) else { continue };
-        // Bresenham from the laser to the end.
-        let (mut x, mut y) = (x0 as i64, y0 as i64);
+        // Free along the beam, up to (not including) its end cell.
         let (x1, y1) = (x1 as i64, y1 as i64);
-        let (dx, dy) = ((x1 - x).abs(), -(y1 - y).abs());
-        let (sx, sy) = (if x < x1 { 1 } else { -1 }, if y < y1 { 1 } else { -1 });
-        let mut err = dx + dy;
-        loop {
-            if x == x1 && y == y1 {
-                break;
+        crate::raster::line(x0 as i64, y0 as i64, x1, y1, |x, y| {
+            if x != x1 || y != y1 {
+                let i = g.index(x as usize, y as usize);
+                logodds[i] = (logodds[i] + l_free).max(l_min);
+                touched[i] = true;
             }
-            let i = g.index(x as usize, y as usize);
-            logodds[i] = (logodds[i] + l_free).max(l_min);
-            touched[i] = true;
-            let e2 = 2 * err;
-            if e2 >= dy {
-                err += dy;
-                x += sx;
-            }
-            if e2 <= dx {
-                err += dx;
-                y += sy;
-            }
-        }
+        });
         let i = g.index(x1 as usize, y1 as usize);
         touched[i] = true;
         if hit {

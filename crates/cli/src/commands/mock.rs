@@ -66,11 +66,7 @@ pub struct MockCreateArgs {
 
 impl MockCreateArgs {
     pub fn run(self) -> Result<()> {
-        for (name, p) in [("--corrupt-rate", self.corrupt_rate), ("--drop-rate", self.drop_rate)] {
-            if !(0.0..=1.0).contains(&p) {
-                bail!("{name} must be a probability between 0 and 1, not {p}");
-            }
-        }
+        check_probabilities(&[("--corrupt-rate", self.corrupt_rate), ("--drop-rate", self.drop_rate)])?;
         let world = World::load(&self.world)?;
         let sim = Arc::new(Mutex::new(Simulator::new(
             &world,
@@ -118,11 +114,7 @@ pub struct FaultArgs {
 
 impl FaultArgs {
     fn faults(&self) -> Result<Faults> {
-        for (name, p) in [("--corrupt-rate", self.corrupt_rate), ("--drop-rate", self.drop_rate)] {
-            if !(0.0..=1.0).contains(&p) {
-                bail!("{name} must be a probability between 0 and 1, not {p}");
-            }
-        }
+        check_probabilities(&[("--corrupt-rate", self.corrupt_rate), ("--drop-rate", self.drop_rate)])?;
         if !(self.stall_for >= 0.0 && self.stall_for.is_finite()) {
             bail!("--stall-for must be a non-negative number of seconds");
         }
@@ -208,6 +200,16 @@ impl MockM5eArgs {
     }
 }
 
+/// Fails naming the option when a fault probability is outside 0..1.
+fn check_probabilities(options: &[(&str, f64)]) -> Result<()> {
+    for (name, p) in options {
+        if !(0.0..=1.0).contains(p) {
+            bail!("{name} must be a probability between 0 and 1, not {p}");
+        }
+    }
+    Ok(())
+}
+
 /// Blocks until SIGINT or SIGTERM.
 pub fn wait_for_ctrl_c() -> Result<()> {
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
@@ -263,11 +265,10 @@ pub struct MockUrgArgs {
 
 impl MockUrgArgs {
     pub fn run(self) -> Result<()> {
-        for (name, p) in [("--bad-sum-rate", self.bad_sum_rate), ("--drop-line-rate", self.drop_line_rate)] {
-            if !(0.0..=1.0).contains(&p) {
-                bail!("{name} must be a probability between 0 and 1, not {p}");
-            }
-        }
+        check_probabilities(&[
+            ("--bad-sum-rate", self.bad_sum_rate),
+            ("--drop-line-rate", self.drop_line_rate),
+        ])?;
         let world = World::load(&self.world)?;
         let sim = Arc::new(Mutex::new(Simulator::new(
             &world,
