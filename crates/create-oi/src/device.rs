@@ -147,7 +147,8 @@ impl SimulatedCreate {
                     }
                 }
                 Command::Stream(ids) if self.mode != OiMode::Off => {
-                    self.stream = ids.into_iter().filter(|id| members(*id).is_some()).collect();
+                    // What does not fit one frame is not streamed.
+                    self.stream = crate::stream::fitting(&ids);
                     self.paused = false;
                 }
                 Command::PauseResume(on) => self.paused = !on,

@@ -6,10 +6,26 @@ use crate::packet::{Sensors, packet_size};
 /// The stream frame header byte.
 pub const HEADER: u8 = 19;
 
-/// Builds a stream frame of the given packets.
+/// The ids of `ids` that fit one stream frame (its length byte counts at most 255 bytes of
+/// ids and data); unknown ids are left out.
+pub fn fitting(ids: &[u8]) -> Vec<u8> {
+    let mut n = 0;
+    let mut out = Vec::new();
+    for &id in ids {
+        let Some(size) = crate::packet::packet_size(id) else { continue };
+        if n + 1 + size > 255 {
+            break;
+        }
+        n += 1 + size;
+        out.push(id);
+    }
+    out
+}
+
+/// Builds a stream frame of the given packets (those that fit: see [`fitting`]).
 pub fn encode_frame(sensors: &Sensors, ids: &[u8]) -> Vec<u8> {
     let mut body = Vec::new();
-    for &id in ids {
+    for id in fitting(ids) {
         if let Ok(bytes) = sensors.encode(id) {
             body.push(id);
             body.extend(bytes);

@@ -3,6 +3,7 @@
 use create_oi::command::{Command, CommandParser};
 use create_oi::packet::{Sensors, members, packet_size};
 use create_oi::stream::{Framer, encode_frame};
+
 use proptest::prelude::*;
 
 fn sensors() -> impl Strategy<Value = Sensors> {
@@ -72,7 +73,8 @@ proptest! {
             }
         }
         prop_assert_eq!(frames.len(), 2);
-        prop_assert_eq!(frames[0].iter().map(|(id, _)| *id).collect::<Vec<_>>(), ids);
+        // A frame holds at most 255 bytes of packets: the ids that fit.
+        prop_assert_eq!(frames[0].iter().map(|(id, _)| *id).collect::<Vec<_>>(), create_oi::stream::fitting(&ids));
         prop_assert_eq!(f.stats().bad_checksums, 0);
     }
 

@@ -205,7 +205,17 @@ fn any_record() -> impl Strategy<Value = Record> {
             )
         })
     });
-    prop_oneof![scan, odom, pose_rec, tf, reads, state, cmd, image, truth, grid]
+    let diag = (
+        time(),
+        "[a-z]{1,8}",
+        "[a-z ]{0,20}",
+        prop::collection::btree_map("[a-z_]{1,10}", any::<u64>(), 0..5),
+    )
+        .prop_map(|(t, device, message, counters)| {
+            let d = Diagnostics { device, level: "ok".into(), message, counters };
+            Record::new(t, topics::DIAGNOSTICS, Message::Diagnostics(d))
+        });
+    prop_oneof![scan, odom, pose_rec, tf, reads, state, cmd, image, truth, grid, diag]
 }
 
 fn round_trip(records: &[Record], format: Format) -> Vec<Record> {
