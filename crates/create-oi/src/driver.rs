@@ -48,33 +48,22 @@ pub async fn run(
     out: mpsc::Sender<Output>,
     mut shutdown: watch::Receiver<bool>,
 ) {
-    let mut backoff = config.reopen_backoff;
-    loop {
-        if *shutdown.borrow() {
-            return;
-        }
+    let mut retry = rfidbot_serial::Reconnect::new(config.reopen_backoff);
+    while !*shutdown.borrow() {
         let path = config.port.clone();
         let link = match tokio::task::spawn_blocking(move || Link::open(&path, BAUD)).await {
             Ok(Ok(link)) => link,
             Ok(Err(reason)) => {
-                if out
-                    .send(Output::Notice(Notice::OpenFailed { port: config.port.clone(), reason }))
-                    .await
-                    .is_err()
-                    || rfidbot_serial::sleep_or_shutdown(backoff, &mut shutdown).await
-                {
-                    return;
+                if retry.open_failed(&config.port, reason, &out, &mut shutdown).await {
+                    continue;
                 }
-                backoff = rfidbot_serial::next_backoff(backoff);
-                continue;
+                return;
             }
             Err(_) => return,
         };
-        backoff = config.reopen_backoff;
+        retry.opened();
         let Some(reason) = run_link(&config, link, &mut commands, &out, &mut shutdown).await else { return };
-        if out.send(Output::Notice(Notice::Disconnected { reason })).await.is_err()
-            || rfidbot_serial::sleep_or_shutdown(backoff, &mut shutdown).await
-        {
+        if !retry.lost(reason, &out, &mut shutdown).await {
             return;
         }
     }
@@ -101,7 +90,7 @@ async fn run_link(
                 return None;
             }
         }
-        let deadline = session.poll_timeout().map(tokio::time::Instant::from_std);
+        let deadline = session.poll_timeout();
         tokio::select! {
             bytes = link.recv() => match bytes {
                 Ok(bytes) => session.handle_bytes(&bytes, Instant::now()),
@@ -116,7 +105,7 @@ async fn run_link(
                     return None;
                 }
             },
-            _ = async { match deadline { Some(d) => tokio::time::sleep_until(d).await, None => std::future::pending().await } } => {
+            _ = rfidbot_serial::sleep_until(deadline) => {
                 session.handle_timeout(Instant::now());
             }
             _ = shutdown.changed() => {

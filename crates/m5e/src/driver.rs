@@ -74,38 +74,23 @@ pub fn reads_message(records: &[TagRecord]) -> TagReads {
 /// shut down or when `out` is closed.
 pub async fn run(config: DriverConfig, out: mpsc::Sender<Output>, mut shutdown: watch::Receiver<bool>) {
     let mut stats = DriverStats::default();
-    let mut backoff = config.reopen_backoff;
-    let mut first = true;
-    loop {
-        if *shutdown.borrow() {
-            return;
-        }
+    let mut retry = rfidbot_serial::Reconnect::new(config.reopen_backoff);
+    while !*shutdown.borrow() {
         let (path, baud) = (config.port.clone(), config.session.fast_baud);
         let link = match tokio::task::spawn_blocking(move || Link::open(&path, baud)).await {
             Ok(Ok(link)) => link,
             Ok(Err(reason)) => {
-                if out
-                    .send(Output::Notice(Notice::OpenFailed { port: config.port.clone(), reason }))
-                    .await
-                    .is_err()
-                    || rfidbot_serial::sleep_or_shutdown(backoff, &mut shutdown).await
-                {
-                    return;
+                if retry.open_failed(&config.port, reason, &out, &mut shutdown).await {
+                    continue;
                 }
-                backoff = rfidbot_serial::next_backoff(backoff);
-                continue;
+                return;
             }
             Err(_) => return,
         };
-        if !first {
-            stats.reconnects += 1;
-        }
-        first = false;
-        backoff = config.reopen_backoff;
+        retry.opened();
+        stats.reconnects = retry.reconnects();
         let Some(reason) = run_link(&config, link, &out, &mut shutdown, &mut stats).await else { return };
-        if out.send(Output::Notice(Notice::Disconnected { reason })).await.is_err()
-            || rfidbot_serial::sleep_or_shutdown(backoff, &mut shutdown).await
-        {
+        if !retry.lost(reason, &out, &mut shutdown).await {
             return;
         }
     }
@@ -127,13 +112,13 @@ async fn run_link(
             Ok(false) => return None,
             Err(reason) => return Some(reason),
         }
-        let deadline = session.poll_timeout().map(tokio::time::Instant::from_std);
+        let deadline = session.poll_timeout();
         tokio::select! {
             bytes = link.recv() => match bytes {
                 Ok(bytes) => session.handle_bytes(&bytes, Instant::now()),
                 Err(reason) => return Some(reason),
             },
-            _ = async { match deadline { Some(d) => tokio::time::sleep_until(d).await, None => std::future::pending().await } } => {
+            _ = rfidbot_serial::sleep_until(deadline) => {
                 session.handle_timeout(Instant::now());
             }
             _ = shutdown.changed() => return None,

@@ -234,3 +234,71 @@ pub async fn sleep_or_shutdown(d: Duration, shutdown: &mut tokio::sync::watch::R
 pub fn next_backoff(d: Duration) -> Duration {
     (d * 2).min(Duration::from_secs(8))
 }
+
+/// Sleeps until a session's deadline; never wakes when there is none.
+pub async fn sleep_until(deadline: Option<std::time::Instant>) {
+    match deadline {
+        Some(d) => tokio::time::sleep_until(tokio::time::Instant::from_std(d)).await,
+        None => std::future::pending().await,
+    }
+}
+
+/// A driver's reconnection policy: report what went wrong, wait (doubling from the first
+/// wait up to 8 s, reset on every successful open), and say whether to try again.
+#[derive(Clone, Debug)]
+pub struct Reconnect {
+    first: Duration,
+    wait: Duration,
+    opened: u64,
+}
+
+impl Reconnect {
+    /// Starts waiting `first` after the first failure.
+    pub fn new(first: Duration) -> Self {
+        Reconnect { first, wait: first, opened: 0 }
+    }
+
+    /// The port opened: the next failure waits the first wait again.
+    pub fn opened(&mut self) {
+        self.wait = self.first;
+        self.opened += 1;
+    }
+
+    /// Times the port was opened again after the first time.
+    pub fn reconnects(&self) -> u64 {
+        self.opened.saturating_sub(1)
+    }
+
+    /// Reports that `port` did not open and waits; false when the run should end (shutdown, or
+    /// nobody listens any more).
+    pub async fn open_failed<E, S>(
+        &mut self,
+        port: &str,
+        reason: String,
+        out: &tokio::sync::mpsc::Sender<Output<E, S>>,
+        shutdown: &mut tokio::sync::watch::Receiver<bool>,
+    ) -> bool {
+        let again = self.report(Notice::OpenFailed { port: port.to_owned(), reason }, out, shutdown).await;
+        self.wait = next_backoff(self.wait);
+        again
+    }
+
+    /// Reports that the connection was lost and waits; false when the run should end.
+    pub async fn lost<E, S>(
+        &mut self,
+        reason: String,
+        out: &tokio::sync::mpsc::Sender<Output<E, S>>,
+        shutdown: &mut tokio::sync::watch::Receiver<bool>,
+    ) -> bool {
+        self.report(Notice::Disconnected { reason }, out, shutdown).await
+    }
+
+    async fn report<E, S>(
+        &self,
+        notice: Notice<E, S>,
+        out: &tokio::sync::mpsc::Sender<Output<E, S>>,
+        shutdown: &mut tokio::sync::watch::Receiver<bool>,
+    ) -> bool {
+        out.send(Output::Notice(notice)).await.is_ok() && !sleep_or_shutdown(self.wait, shutdown).await
+    }
+}

@@ -32,8 +32,9 @@ fn numbers(line: &str) -> Option<Vec<f64>> {
     toks.iter().map(|t| t.parse().ok()).collect()
 }
 
-/// Reads a relations file (`t1 t2 x y z roll pitch yaw`, an optional leading tag).
-pub fn parse_relations(source: &str, text: &str) -> Result<Vec<Relation>, String> {
+/// The numbers of every line that is not blank or a `#` comment, with its 1-based line number;
+/// a line with fewer than 8 numbers is an error naming the line and `expected`.
+fn rows(source: &str, text: &str, expected: &str) -> Result<Vec<Vec<f64>>, String> {
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let s = line.trim();
@@ -41,30 +42,30 @@ pub fn parse_relations(source: &str, text: &str) -> Result<Vec<Relation>, String
             continue;
         }
         match numbers(s) {
-            Some(v) if v.len() >= 8 => out.push((v[0], v[1], v[2], v[3], v[7])),
-            _ => return Err(format!("{source}:{}: expected \"t1 t2 x y z roll pitch yaw\"", i + 1)),
+            Some(v) if v.len() >= 8 => out.push(v),
+            _ => return Err(format!("{source}:{}: expected \"{expected}\"", i + 1)),
         }
     }
     Ok(out)
 }
 
+/// Reads a relations file (`t1 t2 x y z roll pitch yaw`, an optional leading tag).
+pub fn parse_relations(source: &str, text: &str) -> Result<Vec<Relation>, String> {
+    Ok(rows(source, text, "t1 t2 x y z roll pitch yaw")?
+        .into_iter()
+        .map(|v| (v[0], v[1], v[2], v[3], v[7]))
+        .collect())
+}
+
 /// Reads a TUM trajectory (`t x y z qx qy qz qw`), sorted by time.
 pub fn parse_tum(source: &str, text: &str) -> Result<Vec<Stamped>, String> {
-    let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let s = line.trim();
-        if s.is_empty() || s.starts_with('#') {
-            continue;
-        }
-        match numbers(s) {
-            Some(v) if v.len() >= 8 => {
-                let (qx, qy, qz, qw) = (v[4], v[5], v[6], v[7]);
-                let yaw = (2.0 * (qw * qz + qx * qy)).atan2(1.0 - 2.0 * (qy * qy + qz * qz));
-                out.push((v[0], v[1], v[2], yaw));
-            }
-            _ => return Err(format!("{source}:{}: expected \"t x y z qx qy qz qw\"", i + 1)),
-        }
-    }
+    let mut out: Vec<Stamped> = rows(source, text, "t x y z qx qy qz qw")?
+        .into_iter()
+        .map(|v| {
+            let (qx, qy, qz, qw) = (v[4], v[5], v[6], v[7]);
+            (v[0], v[1], v[2], (2.0 * (qw * qz + qx * qy)).atan2(1.0 - 2.0 * (qy * qy + qz * qz)))
+        })
+        .collect();
     out.sort_by(|a, b| a.0.total_cmp(&b.0));
     Ok(out)
 }

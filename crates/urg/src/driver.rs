@@ -100,31 +100,20 @@ impl Transport {
 
 /// Runs the scanner until `shutdown` turns true.
 pub async fn run(config: DriverConfig, out: mpsc::Sender<Output>, mut shutdown: watch::Receiver<bool>) {
-    let mut backoff = config.reopen_backoff;
-    loop {
-        if *shutdown.borrow() {
-            return;
-        }
+    let mut retry = rfidbot_serial::Reconnect::new(config.reopen_backoff);
+    while !*shutdown.borrow() {
         let transport = match Transport::open(&config).await {
             Ok(t) => t,
             Err(reason) => {
-                if out
-                    .send(Output::Notice(Notice::OpenFailed { port: config.port.clone(), reason }))
-                    .await
-                    .is_err()
-                    || rfidbot_serial::sleep_or_shutdown(backoff, &mut shutdown).await
-                {
-                    return;
+                if retry.open_failed(&config.port, reason, &out, &mut shutdown).await {
+                    continue;
                 }
-                backoff = rfidbot_serial::next_backoff(backoff);
-                continue;
+                return;
             }
         };
-        backoff = config.reopen_backoff;
+        retry.opened();
         let Some(reason) = run_transport(&config, transport, &out, &mut shutdown).await else { return };
-        if out.send(Output::Notice(Notice::Disconnected { reason })).await.is_err()
-            || rfidbot_serial::sleep_or_shutdown(backoff, &mut shutdown).await
-        {
+        if !retry.lost(reason, &out, &mut shutdown).await {
             return;
         }
     }
@@ -176,13 +165,13 @@ async fn run_transport(
                 return None;
             }
         }
-        let deadline = session.poll_timeout().map(tokio::time::Instant::from_std);
+        let deadline = session.poll_timeout();
         tokio::select! {
             bytes = t.recv(&mut buf) => match bytes {
                 Ok(bytes) => session.handle_bytes(&bytes, Instant::now()),
                 Err(reason) => return Some(reason),
             },
-            _ = async { match deadline { Some(d) => tokio::time::sleep_until(d).await, None => std::future::pending().await } } => {
+            _ = rfidbot_serial::sleep_until(deadline) => {
                 session.handle_timeout(Instant::now());
             }
             _ = shutdown.changed() => {
