@@ -185,8 +185,11 @@ fn serve(config: MockConfig, mut io: Io, stop: Arc<AtomicBool>) {
             }
         }
         if Instant::now() >= next_scan {
+            // A real scanner's clock stamps every scan on its own schedule; this thread may be
+            // late (the machine is busy) but the timestamp it sends is the scheduled one.
+            let scheduled_ms = (next_scan - started).as_millis() as u32;
             next_scan += period;
-            if let Some(out) = scanner.scan(now_ms, &mut read) {
+            if let Some(out) = scanner.scan(scheduled_ms, &mut read) {
                 io.write(&out);
             }
         }
