@@ -488,8 +488,14 @@ fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
     let log = dir.path().join("s.mcap").display().to_string();
     ok(&["sim", "seed-test1", "-o", &log, "--duration", "20", "-q"]);
     let out_dir = dir.path().join("map");
-    let (out, _) = ok(&["map", &log, "-o", out_dir.to_str().unwrap(), "-q"]);
+    let (out, _) = ok(&["map", &log, "-o", out_dir.to_str().unwrap(), "-q", "--timings"]);
     assert!(out.contains("mapped 201 scans"), "{out}");
+    // One timing row per scan, the graph growing by a node each.
+    let timings = std::fs::read_to_string(out_dir.join("timings.csv")).unwrap();
+    let rows: Vec<Vec<f64>> =
+        timings.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 201);
+    assert!(rows.iter().enumerate().all(|(k, r)| r[0] == k as f64 && r[2] == k as f64 + 1.0 && r[1] >= 0.0));
     let yaml = std::fs::read_to_string(out_dir.join("map.yaml")).unwrap();
     assert!(yaml.contains("image: map.pgm") && yaml.contains("resolution: 0.05"), "{yaml}");
     assert!(std::fs::read(out_dir.join("map.pgm")).unwrap().starts_with(b"P5"));

@@ -1,10 +1,12 @@
 //! A pose graph over SE(2) optimised by Gauss–Newton with a robust Cauchy kernel, the normal
-//! equations solved by sparse Cholesky (nalgebra-sparse), so each iteration stays near linear
-//! in the number of poses for the sparse graphs SLAM makes.
+//! equations solved by faer's sparse Cholesky under a fill-reducing (AMD) ordering, so each
+//! iteration stays near linear in the number of poses for the sparse graphs SLAM makes, loop
+//! closures included.
 
-use nalgebra::{DMatrix, Matrix2, Vector2};
-use nalgebra_sparse::factorization::CscCholesky;
-use nalgebra_sparse::{CooMatrix, CscMatrix};
+use faer::linalg::solvers::SolveCore;
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Conj, Mat, Side};
+use nalgebra::{Matrix2, Vector2};
 use rfidbot_msgs::{Pose2, normalize_angle};
 
 /// A constraint: pose `to` seen from pose `from` is `measurement`, with diagonal information
@@ -58,8 +60,9 @@ pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: 
     }
     let mut last = f64::INFINITY;
     for _ in 0..iterations {
-        let mut coo = CooMatrix::<f64>::new(3 * n, 3 * n);
-        let mut b = DMatrix::<f64>::zeros(3 * n, 1);
+        // The lower triangle of H (duplicates are summed) and b.
+        let mut triplets: Vec<Triplet<usize, usize, f64>> = Vec::with_capacity(edges.len() * 27 + 6 * n);
+        let mut b = vec![0.0; 3 * n];
         let mut total = 0.0;
         for e in edges {
             let (err, ja, jb) = linearize(poses[e.from], poses[e.to], e.measurement);
@@ -71,9 +74,13 @@ pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: 
                 for (pk, jk) in blocks {
                     for r in 0..3 {
                         for col in 0..3 {
+                            let (row, column) = (3 * pi + r, 3 * pk + col);
+                            if row < column {
+                                continue;
+                            }
                             let v: f64 = (0..3).map(|m| ji[m][r] * e.information[m] * w * jk[m][col]).sum();
                             if v != 0.0 {
-                                coo.push(3 * pi + r, 3 * pk + col, v);
+                                triplets.push(Triplet::new(row, column, v));
                             }
                         }
                     }
@@ -86,18 +93,20 @@ pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: 
         }
         // Hold pose 0 where it is; a tiny damping keeps the system well posed.
         for k in 0..3 {
-            coo.push(k, k, 1e9);
+            triplets.push(Triplet::new(k, k, 1e9));
         }
         for k in 0..3 * n {
-            coo.push(k, k, 1e-6);
+            triplets.push(Triplet::new(k, k, 1e-6));
         }
-        let h = CscMatrix::from(&coo);
-        let Ok(chol) = CscCholesky::factor(&h) else { break };
-        let dx = chol.solve(&(-&b));
+        let Ok(h) = SparseColMat::<usize, f64>::try_new_from_triplets(3 * n, 3 * n, &triplets) else { break };
+        let Ok(llt) = h.sp_cholesky(Side::Lower) else { break };
+        let mut dx = Mat::<f64>::from_fn(3 * n, 1, |i, _| -b[i]);
+        llt.solve_in_place_with_conj(Conj::No, dx.as_mut());
+        let dx: Vec<f64> = (0..3 * n).map(|i| dx[(i, 0)]).collect();
         for (i, p) in poses.iter_mut().enumerate() {
             *p = Pose2::new(p.x + dx[3 * i], p.y + dx[3 * i + 1], normalize_angle(p.theta + dx[3 * i + 2]));
         }
-        let step = dx.norm();
+        let step = dx.iter().map(|v| v * v).sum::<f64>().sqrt();
         let done = step < 1e-6 || (last - total).abs() < 1e-9 * last.max(1.0);
         last = total;
         if done {

@@ -57,7 +57,7 @@ impl LikelihoodField {
             }
         }
         let k = 1.0 / (2.0 * sigma * sigma);
-        let values = d2.iter().map(|&d| (-(d * k)).exp() as f32).collect();
+        let values = d2.iter().map(|&d| if d.is_finite() { (-(d * k)).exp() as f32 } else { 0.0 }).collect();
         LikelihoodField { geometry, values, unknown: 0.0 }
     }
 

@@ -19,7 +19,8 @@ pub struct MapperOptions {
     pub min_range: f64,
     /// Scans in the local map a new scan is matched against.
     pub local_scans: usize,
-    /// Local search window around the odometry prediction.
+    /// Local search window around the odometry prediction when the robot stood still; it
+    /// widens with the interval's motion (odometry errs in proportion to it).
     pub window: Window,
     /// Spread of the likelihood field, metres.
     pub sigma: f64,
@@ -36,6 +37,9 @@ pub struct MapperOptions {
     pub loop_score: f64,
     /// Scans each side of a loop candidate that make its map.
     pub loop_map_scans: usize,
+    /// A loop closure is rejected when the translations scoring nearly as well as its best
+    /// spread wider than this (standard deviation, metres): the match is ambiguous.
+    pub loop_max_spread: f64,
 }
 
 impl Default for MapperOptions {
@@ -54,6 +58,7 @@ impl Default for MapperOptions {
             loop_window: Window { linear: 1.2, angular: 0.45 },
             loop_score: 0.55,
             loop_map_scans: 8,
+            loop_max_spread: 0.3,
         }
     }
 }
@@ -109,6 +114,11 @@ impl Mapper {
     /// The scans so far with their poses.
     pub fn nodes(&self) -> &[Node] {
         &self.nodes
+    }
+
+    /// The constraints in the pose graph (the chain of matches and the loop closures).
+    pub fn edge_count(&self) -> usize {
+        self.edges.len()
     }
 
     /// The counters.
@@ -194,20 +204,21 @@ impl Mapper {
         let mut pose = guess;
         let mut info = [25.0, 25.0, 100.0]; // odometry-only: a few decimetres, a few degrees
         if points.len() >= 10 && local.len() >= 20 {
-            let field = LikelihoodField::new(&local, o.resolution, o.sigma, o.window.linear + 1.0)
+            let window = o.window.widened(&delta);
+            let field = LikelihoodField::new(&local, o.resolution, o.sigma, window.linear + 1.0)
                 .with_unknown(&self.world_rays(from..k));
             let coarse = field.max_pooled(4);
-            let m = correlative(&field, &coarse, &points, guess, o.window, 6);
+            let m = correlative(&field, &coarse, &points, guess, window, 6);
             let m = refine(&field, &points, m.pose, guess, 15);
             if m.score > 0.3 {
                 // Fuse the match with the prediction by their information: the match's from
-                // the field's Hessian (residuals of about 0.3), the odometry's from its drift
-                // over the interval. Where the scan pins a direction the match decides; along
-                // a featureless corridor the odometry does.
+                // the field's Hessian (residuals of about 0.3 on the field's 0–1 scale), the
+                // odometry's from its drift over the interval. Where the scan pins a direction
+                // the match decides; along a featureless corridor the odometry does.
                 let h_match = hessian(&field, &points, m.pose) * 10.0;
                 let dist = delta.x.hypot(delta.y);
                 let st = 0.02 + 0.1 * dist;
-                let sr = 0.005 + 0.1 * delta.theta.abs();
+                let sr = 0.005 + 0.1 * delta.theta.abs() + 0.02 * dist;
                 let h_odom = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(
                     1.0 / (st * st),
                     1.0 / (st * st),
@@ -274,21 +285,25 @@ impl Mapper {
             .with_unknown(&self.world_rays(lo..hi));
         let coarse = field.max_pooled(4);
         let points = &self.nodes[k].points;
-        let m = correlative(&field, &coarse, points, me, o.loop_window, 8);
-        let m = refine(&field, points, m.pose, m.pose, 20);
-        if m.score < o.loop_score {
+        let found = correlative(&field, &coarse, points, me, o.loop_window, 8);
+        let m = refine(&field, points, found.pose, found.pose, 20);
+        // An ambiguous match (poses far apart score nearly as well: a featureless corridor,
+        // a row of identical doors) would assert a place it cannot tell: not a closure.
+        if m.score < o.loop_score || found.spread > o.loop_max_spread {
             self.stats.loops_rejected += 1;
             return;
         }
         self.stats.loops_accepted += 1;
         self.since_loop = 0;
-        // The edge: scan k seen from scan j, through the closure's pose of k.
+        // The edge: scan k seen from scan j, through the closure's pose of k, only as sure of
+        // the position as the match's spread allows (a corridor's closure pins little).
+        let info_xy = 1.0 / found.spread.max(0.03).powi(2);
         let measurement = self.nodes[j].pose.between(&m.pose);
         self.edges.push(Edge {
             from: j,
             to: k,
             measurement,
-            information: [1000.0, 1000.0, 4000.0],
+            information: [info_xy, info_xy, 4000.0],
             robust: true,
         });
         let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();

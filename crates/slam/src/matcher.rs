@@ -15,6 +15,20 @@ pub struct Window {
     pub angular: f64,
 }
 
+impl Window {
+    /// This window widened for an interval whose odometry moved `delta`: odometry's error
+    /// grows with the distance driven and the angle turned (wheel slip, scale and turn
+    /// errors), so a fast turn between two scans needs a wider search than standing still.
+    pub fn widened(self, delta: &Pose2) -> Window {
+        let dist = delta.x.hypot(delta.y);
+        let turn = delta.theta.abs();
+        Window {
+            linear: self.linear + 0.3 * dist + 0.1 * turn,
+            angular: self.angular + 0.3 * turn + 0.1 * dist,
+        }
+    }
+}
+
 /// A match: the pose and its score, the mean field value over the scan's points (0–1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Match {
@@ -22,6 +36,35 @@ pub struct Match {
     pub pose: Pose2,
     /// Mean likelihood of its points.
     pub score: f64,
+    /// How far apart the translations scoring nearly as well as the best lie (the largest
+    /// standard deviation of their spread, metres; Olson 2009's covariance of the response):
+    /// large along a featureless corridor, where the match cannot tell where along it the scan
+    /// was taken. Zero when unknown.
+    pub spread: f64,
+}
+
+/// The largest standard deviation of the translations (whole coarse cells `(ix, iy)` of size
+/// `cell`) whose score is within 10 % of the best, weighted by their score.
+fn spread_of(candidates: &[(f64, f64, i64, i64)], cell: f64) -> f64 {
+    let best = candidates.iter().map(|c| c.0).fold(f64::MIN, f64::max);
+    if best <= 0.0 {
+        return 0.0;
+    }
+    let near = || candidates.iter().filter(|c| c.0 >= 0.9 * best);
+    let w: f64 = near().map(|c| c.0).sum();
+    let mx = near().map(|c| c.0 * c.2 as f64).sum::<f64>() / w;
+    let my = near().map(|c| c.0 * c.3 as f64).sum::<f64>() / w;
+    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
+    for c in near() {
+        let (dx, dy) = (c.2 as f64 - mx, c.3 as f64 - my);
+        sxx += c.0 * dx * dx / w;
+        syy += c.0 * dy * dy / w;
+        sxy += c.0 * dx * dy / w;
+    }
+    // The larger eigenvalue of the 2×2 covariance.
+    let half = (sxx + syy) / 2.0;
+    let largest = half + ((sxx - syy).powi(2) / 4.0 + sxy * sxy).sqrt();
+    largest.sqrt() * cell
 }
 
 fn transform(points: &[[f64; 2]], pose: Pose2) -> impl Iterator<Item = [f64; 2]> + '_ {
@@ -59,9 +102,42 @@ fn penalty(dx: f64, dy: f64, dtheta: f64, window: Window) -> f64 {
         + (dtheta * dtheta) / (window.angular * window.angular))
 }
 
+/// The cells of `points` (already rotated) translated by `(x, y)`.
+fn cells_of(field: &LikelihoodField, rotated: &[[f64; 2]], x: f64, y: f64, out: &mut Vec<(i64, i64)>) {
+    let g = &field.geometry;
+    out.clear();
+    out.extend(rotated.iter().map(|p| {
+        (
+            ((x + p[0] - g.origin_x) / g.resolution).floor() as i64,
+            ((y + p[1] - g.origin_y) / g.resolution).floor() as i64,
+        )
+    }));
+}
+
+/// The sum of field values at `cells` shifted by whole cells `(dx, dy)`.
+fn shifted_sum(field: &LikelihoodField, cells: &[(i64, i64)], dx: i64, dy: i64) -> f64 {
+    cells.iter().map(|&(x, y)| f64::from(field.cell(x + dx, y + dy))).sum()
+}
+
+/// The sum and count of the known field values at `cells` shifted by `(dx, dy)`.
+fn shifted_known_sum(field: &LikelihoodField, cells: &[(i64, i64)], dx: i64, dy: i64) -> (f64, usize) {
+    cells.iter().fold((0.0, 0), |(s, n), &(x, y)| {
+        let v = field.cell(x + dx, y + dy);
+        if v >= 0.0 { (s + f64::from(v), n + 1) } else { (s, n) }
+    })
+}
+
+fn rotate(points: &[[f64; 2]], theta: f64, out: &mut [[f64; 2]]) {
+    let (s, c) = theta.sin_cos();
+    for (o, p) in out.iter_mut().zip(points) {
+        *o = [c * p[0] - s * p[1], s * p[0] + c * p[1]];
+    }
+}
+
 /// The correlative search: every rotation in the window (steps small enough that the farthest
 /// point moves less than a fine cell), every translation on the coarse field, then the best
-/// `keep` coarse candidates searched on the fine field.
+/// `keep` coarse candidates searched on the fine field. Translations move by whole cells, so
+/// each rotation's points are placed in cells once and every translation is an index shift.
 pub fn correlative(
     fine: &LikelihoodField,
     coarse: &LikelihoodField,
@@ -78,45 +154,61 @@ pub fn correlative(
     ranges.sort_by(f64::total_cmp);
     let far = ranges.get(ranges.len() * 9 / 10).copied().unwrap_or(1.0).max(1.0);
     let step = (r / far).clamp(0.004, 0.02);
-    let n_rot = (window.angular / step).ceil() as i64;
+    // The coarse search turns by twice that (its cells are coarser too); the fine search
+    // covers the half-step either side of each coarse candidate.
+    let coarse_step = 2.0 * step;
+    let n_rot = (window.angular / coarse_step).ceil() as i64;
     let n_lin = (window.linear / cr).ceil() as i64;
-    let mut candidates: Vec<(f64, f64, f64, f64)> = Vec::new(); // (score, theta, x, y)
+    let mut candidates: Vec<(f64, f64, i64, i64)> = Vec::new(); // (score, theta, ix, iy)
     let mut rotated = vec![[0.0; 2]; points.len()];
+    let mut cells = Vec::with_capacity(points.len());
     for k in -n_rot..=n_rot {
-        let theta = guess.theta + k as f64 * step;
-        let (s, c) = theta.sin_cos();
-        for (o, p) in rotated.iter_mut().zip(points) {
-            *o = [c * p[0] - s * p[1], s * p[0] + c * p[1]];
-        }
+        let theta = guess.theta + k as f64 * coarse_step;
+        rotate(points, theta, &mut rotated);
+        cells_of(coarse, &rotated, guess.x, guess.y, &mut cells);
         for ix in -n_lin..=n_lin {
             for iy in -n_lin..=n_lin {
-                let (x, y) = (guess.x + ix as f64 * cr, guess.y + iy as f64 * cr);
-                let sum: f64 = rotated.iter().map(|p| f64::from(coarse.nearest(x + p[0], y + p[1]))).sum();
-                candidates.push((sum, theta, x, y));
+                candidates.push((shifted_sum(coarse, &cells, ix, iy), theta, ix, iy));
             }
         }
     }
-    candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
-    candidates.truncate(keep.max(1));
-    let mut best = Match { pose: guess, score: -1.0 };
+    let spread = spread_of(&candidates, cr);
+    // The best `keep`, in order; ties go to the smaller rotation, then translation, so the
+    // result does not depend on the selection algorithm.
+    let keep = keep.max(1).min(candidates.len());
+    let by_score = |a: &(f64, f64, i64, i64), b: &(f64, f64, i64, i64)| {
+        b.0.total_cmp(&a.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)).then(a.3.cmp(&b.3))
+    };
+    if keep < candidates.len() {
+        candidates.select_nth_unstable_by(keep - 1, by_score);
+        candidates.truncate(keep);
+    }
+    candidates.sort_by(by_score);
+    // The prediction itself is always searched finely: the coarse sums favour poses that put
+    // more points on the map's known part, and where the scan cannot tell (a featureless
+    // corridor) the fine score ties and the penalty must be able to choose the prediction.
+    if !candidates.iter().any(|c| c.2 == 0 && c.3 == 0 && c.1 == guess.theta) {
+        candidates.push((0.0, guess.theta, 0, 0));
+    }
+    let mut best = Match { pose: guess, score: -1.0, spread };
     let mut best_ranked = f64::MIN;
+    let factor = (cr / r).round() as i64;
     let n_fine = (cr / r / 2.0).ceil() as i64;
     for (_, theta, cx, cy) in candidates {
-        for k in -1..=1 {
+        for k in -2..=2 {
             let theta = theta + k as f64 * step / 2.0;
-            let (s, c) = theta.sin_cos();
-            for (o, p) in rotated.iter_mut().zip(points) {
-                *o = [c * p[0] - s * p[1], s * p[0] + c * p[1]];
-            }
+            rotate(points, theta, &mut rotated);
+            cells_of(fine, &rotated, guess.x, guess.y, &mut cells);
             for ix in -n_fine..=n_fine {
                 for iy in -n_fine..=n_fine {
-                    let (x, y) = (cx + ix as f64 * r, cy + iy as f64 * r);
-                    let (s, n) = known_sum(fine, rotated.iter().map(|p| [x + p[0], y + p[1]]));
+                    let (dx, dy) = (cx * factor + ix, cy * factor + iy);
+                    let (s, n) = shifted_known_sum(fine, &cells, dx, dy);
                     let sc = mean_known(s, n, points.len());
+                    let (x, y) = (guess.x + dx as f64 * r, guess.y + dy as f64 * r);
                     let ranked = sc - penalty(x - guess.x, y - guess.y, theta - guess.theta, window);
                     if ranked > best_ranked {
                         best_ranked = ranked;
-                        best = Match { pose: Pose2::new(x, y, normalize_angle(theta)), score: sc };
+                        best = Match { pose: Pose2::new(x, y, normalize_angle(theta)), score: sc, spread };
                     }
                 }
             }
@@ -165,8 +257,8 @@ pub fn refine(
             break;
         }
     }
-    let refined = Match { pose, score: score(field, points, pose) };
-    let original = Match { pose: start, score: score(field, points, start) };
+    let refined = Match { pose, score: score(field, points, pose), spread: 0.0 };
+    let original = Match { pose: start, score: score(field, points, start), spread: 0.0 };
     if refined.score >= original.score { refined } else { original }
 }
 
@@ -200,6 +292,31 @@ mod tests {
             pts.push([t, -2.0 + t * 0.25]);
         }
         pts
+    }
+
+    /// Two parallel walls 2 m apart and 30 m long: nothing tells where along them a scan is.
+    fn corridor() -> Vec<[f64; 2]> {
+        (0..600).flat_map(|i| [[-15.0 + i as f64 * 0.05, 1.0], [-15.0 + i as f64 * 0.05, -1.0]]).collect()
+    }
+
+    #[test]
+    fn a_featureless_corridor_keeps_the_prediction_and_says_it_is_ambiguous() {
+        let world = corridor();
+        let field = LikelihoodField::new(&world, 0.05, 0.06, 1.0);
+        let coarse = field.max_pooled(4);
+        // The scan: the walls within 5 m, seen from the origin.
+        let scan: Vec<[f64; 2]> = world.iter().filter(|p| p[0].abs() < 5.0).copied().collect();
+        let guess = Pose2::new(0.3, 0.05, 0.02);
+        let window = Window { linear: 1.0, angular: 0.3 };
+        let m = correlative(&field, &coarse, &scan, guess, window, 8);
+        assert!((m.pose.x - 0.3).abs() < 0.06, "along the corridor the prediction stands: {m:?}");
+        assert!(m.pose.y.abs() < 0.03 && m.pose.theta.abs() < 0.01, "across it the walls decide: {m:?}");
+        assert!(m.spread > 0.4, "{m:?}");
+        let corner = corner();
+        let field = LikelihoodField::new(&corner, 0.05, 0.06, 1.0);
+        let coarse = field.max_pooled(4);
+        let m = correlative(&field, &coarse, &corner, Pose2::new(0.2, 0.1, 0.0), window, 8);
+        assert!(m.spread < 0.2, "a corner pins the scan: {m:?}");
     }
 
     #[test]

@@ -60,8 +60,7 @@ fn map_with(records: &[Record], options: MapperOptions) -> (Mapper, Vec<Stamped>
 }
 
 /// The figures of docs/BENCHMARKS.md: `cargo test --release -p rfidbot-slam --test sim -- --nocapture`.
-/// (The accuracy target on this world is not met yet: the 2 m corridors have no features
-/// along their length, and the matcher does not yet hand that direction to the odometry.)
+/// (The accuracy target on this world, RMSE ≤ 0.05 m after 6 laps, is not met yet.)
 #[test]
 fn a_lap_of_seed_test3_is_mapped_deterministically() {
     let records = lap_of_seed_test3();
@@ -78,6 +77,7 @@ fn a_lap_of_seed_test3_is_mapped_deterministically() {
         mapper.stats()
     );
     assert_eq!(slam.matched, mapper.nodes().len());
+    assert!(slam.rmse < dead.rmse, "SLAM ({:.3} m) must beat the odometry ({:.3} m)", slam.rmse, dead.rmse);
     if std::env::var("SLAM_DEBUG").is_ok() {
         let (m2, _, _) = map_with(
             &records,

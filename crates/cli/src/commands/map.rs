@@ -43,6 +43,10 @@ pub struct MapArgs {
     /// Score (0–1) a loop closure's match needs
     #[arg(long, default_value_t = 0.55)]
     loop_score: f64,
+    /// Also write DIR/timings.csv: the wall time each scan took, with the graph's size then
+    /// (the curve of time per scan as the graph grows)
+    #[arg(long)]
+    timings: bool,
     /// No progress bar
     #[arg(long, short)]
     quiet: bool,
@@ -122,8 +126,20 @@ impl MapArgs {
                 .progress_chars("=> "),
         );
         let started = Instant::now();
-        for (t, odom, scan) in &scans {
+        let mut timings = String::from("scan,seconds,nodes,edges,loops_accepted\n");
+        for (k, (t, odom, scan)) in scans.iter().enumerate() {
+            let before = Instant::now();
             mapper.add(*t, *odom, scan);
+            if self.timings {
+                let s = mapper.stats();
+                timings.push_str(&format!(
+                    "{k},{:.6},{},{},{}\n",
+                    before.elapsed().as_secs_f64(),
+                    mapper.nodes().len(),
+                    mapper.edge_count(),
+                    s.loops_accepted
+                ));
+            }
             bar.inc(1);
         }
         mapper.finish();
@@ -141,6 +157,10 @@ impl MapArgs {
         let tum_path = self.output.join("trajectory.tum");
         std::fs::write(&tum_path, tum).with_context(|| format!("cannot write {}", tum_path.display()))?;
         preview(&map, mapper.nodes().iter().map(|n| n.pose), &self.output.join("map.png"))?;
+        if self.timings {
+            let path = self.output.join("timings.csv");
+            std::fs::write(&path, timings).with_context(|| format!("cannot write {}", path.display()))?;
+        }
         let s = mapper.stats();
         let span = scans.last().map_or(0.0, |l| l.0.secs_since(scans[0].0));
         println!(
