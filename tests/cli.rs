@@ -509,3 +509,35 @@ fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
     let (qout, _) = ok(&["quantize", out_dir.join("map.pgm").to_str().unwrap(), "-o", q.to_str().unwrap()]);
     assert!(qout.contains("background 205"), "{qout}");
 }
+
+#[test]
+fn heatmap_places_reads_on_the_path_and_locates_the_tags() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("s.mcap").display().to_string();
+    ok(&["sim", "seed-test1", "-o", &log, "--duration", "20", "-q"]);
+    let out_dir = dir.path().join("hm");
+    let (out, _) = ok(&["heatmap", &log, "-o", out_dir.to_str().unwrap()]);
+    assert!(out.contains("from /ground_truth/pose"), "{out}");
+    assert!(out.contains("tag position error against ground truth"), "{out}");
+    let csv = std::fs::read_to_string(out_dir.join("tags.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert!(!rows.is_empty(), "{csv}");
+    for r in &rows {
+        assert_eq!(r.len(), 10, "{r:?}");
+        assert!(out_dir.join(format!("heatmap-{}.png", r[0])).exists());
+    }
+    // The tags hang on the hallway's wall at x = 3.0 … 7.9 m; in 20 s the robot drives past
+    // the first four. Along the hallway those are placed within a metre, inside the hallway
+    // (which side of it a forward-facing antenna driving straight cannot tell).
+    let passed: Vec<&Vec<&str>> =
+        rows.iter().filter(|r| !r[1].is_empty() && r[7].parse::<f64>().unwrap() < 6.5).collect();
+    assert!(passed.len() >= 3, "{csv}");
+    for r in passed {
+        let (x, y, true_x): (f64, f64, f64) =
+            (r[1].parse().unwrap(), r[2].parse().unwrap(), r[7].parse().unwrap());
+        assert!((x - true_x).abs() < 1.0 && y.abs() < 1.1, "{r:?}");
+    }
+    let out = rfidbot(&["heatmap", "/nonexistent.mcap", "-o", out_dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("/nonexistent.mcap"), "{}", text(&out.stderr));
+}

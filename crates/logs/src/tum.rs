@@ -33,7 +33,7 @@ fn parse_line(line: &str, out: &mut Vec<Record>) -> Result<Line, String> {
 }
 
 /// The pose a record contributes to a trajectory, if any.
-pub(crate) fn pose_of(message: &Message) -> Option<Pose2> {
+pub fn pose_of(message: &Message) -> Option<Pose2> {
     match message {
         Message::Pose(p) => Some(p.pose),
         Message::Odometry(o) => Some(o.pose),

@@ -8,6 +8,7 @@
 //!   `tools/relations_metric.py`.
 //! - The absolute trajectory error against a ground truth after the best rigid alignment.
 
+use rfidbot_msgs::Pose2;
 use std::f64::consts::PI;
 
 fn wrap(a: f64) -> f64 {
@@ -166,12 +167,11 @@ pub struct TrajectoryError {
     pub heading_mean_deg: f64,
 }
 
-/// Aligns `estimate` onto `truth` (rotation + translation, least squares over the poses that
-/// match in time within `tolerance`) and measures what remains.
-pub fn absolute_error(truth: &[Stamped], estimate: &[Stamped], tolerance: f64) -> Option<TrajectoryError> {
-    type Xy = (f64, f64, f64);
-    let pairs: Vec<(Xy, Xy)> =
-        estimate.iter().filter_map(|e| lookup(truth, e.0, tolerance).map(|t| ((e.1, e.2, e.3), t))).collect();
+/// The rigid transform that best lays `estimate` onto `truth` (least squares over the poses
+/// that match in time within `tolerance`): `truth ≈ T ∘ estimate`. `None` with fewer than two
+/// matched poses.
+pub fn rigid_alignment(truth: &[Stamped], estimate: &[Stamped], tolerance: f64) -> Option<Pose2> {
+    let pairs = matched_pairs(truth, estimate, tolerance);
     if pairs.len() < 2 {
         return None;
     }
@@ -187,16 +187,29 @@ pub fn absolute_error(truth: &[Stamped], estimate: &[Stamped], tolerance: f64) -
     }
     let rot = sxy.atan2(sxx);
     let (s, c) = rot.sin_cos();
+    Some(Pose2::new(mtx - (c * mex - s * mey), mty - (s * mex + c * mey), rot))
+}
+
+type Xyt = (f64, f64, f64);
+
+fn matched_pairs(truth: &[Stamped], estimate: &[Stamped], tolerance: f64) -> Vec<(Xyt, Xyt)> {
+    estimate.iter().filter_map(|e| lookup(truth, e.0, tolerance).map(|t| ((e.1, e.2, e.3), t))).collect()
+}
+
+/// Aligns `estimate` onto `truth` ([`rigid_alignment`]) and measures what remains.
+pub fn absolute_error(truth: &[Stamped], estimate: &[Stamped], tolerance: f64) -> Option<TrajectoryError> {
+    let t = rigid_alignment(truth, estimate, tolerance)?;
+    let pairs = matched_pairs(truth, estimate, tolerance);
+    let n = pairs.len() as f64;
     let mut sq = 0.0;
     let mut max: f64 = 0.0;
     let mut heading = 0.0;
-    for (e, t) in &pairs {
-        let (ex, ey) = (e.0 - mex, e.1 - mey);
-        let (ax, ay) = (c * ex - s * ey + mtx, s * ex + c * ey + mty);
-        let d = (ax - t.0).hypot(ay - t.1);
+    for (e, truth) in &pairs {
+        let a = t.compose(&Pose2::new(e.0, e.1, e.2));
+        let d = (a.x - truth.0).hypot(a.y - truth.1);
         sq += d * d;
         max = max.max(d);
-        heading += wrap(e.2 + rot - t.2).abs().to_degrees();
+        heading += wrap(e.2 + t.theta - truth.2).abs().to_degrees();
     }
     Some(TrajectoryError { matched: pairs.len(), rmse: (sq / n).sqrt(), max, heading_mean_deg: heading / n })
 }

@@ -5,6 +5,7 @@ use clap::Subcommand;
 
 mod admin;
 mod convert;
+mod heatmap;
 mod info;
 mod map;
 mod mock;
@@ -31,6 +32,7 @@ pub enum Command {
     Udev(admin::UdevArgs),
     Map(map::MapArgs),
     Quantize(map::QuantizeArgs),
+    Heatmap(heatmap::HeatmapArgs),
     #[command(subcommand)]
     Eval(map::EvalCommand),
 }
@@ -59,6 +61,7 @@ impl Command {
             Command::Udev(a) => a.run(),
             Command::Map(a) => a.run(),
             Command::Quantize(a) => a.run(),
+            Command::Heatmap(a) => a.run(),
             Command::Eval(a) => a.run(),
         }
     }
