@@ -486,25 +486,27 @@ fn eval_relations_gives_the_reference_scripts_numbers() {
 fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("s.mcap").display().to_string();
-    ok(&["sim", "seed-test1", "-o", &log, "--duration", "20", "-q"]);
+    // Out along the featureless hallway and back: the return leg looks like the way out
+    // shifted, and a loop closure that believed it would bend the map by metres.
+    ok(&["sim", "seed-test1", "-o", &log, "--duration", "60", "-q"]);
     let out_dir = dir.path().join("map");
     let (out, _) = ok(&["map", &log, "-o", out_dir.to_str().unwrap(), "-q", "--timings"]);
-    assert!(out.contains("mapped 201 scans"), "{out}");
+    assert!(out.contains("mapped 601 scans"), "{out}");
     // One timing row per scan, the graph growing by a node each.
     let timings = std::fs::read_to_string(out_dir.join("timings.csv")).unwrap();
     let rows: Vec<Vec<f64>> =
         timings.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
-    assert_eq!(rows.len(), 201);
+    assert_eq!(rows.len(), 601);
     assert!(rows.iter().enumerate().all(|(k, r)| r[0] == k as f64 && r[2] == k as f64 + 1.0 && r[1] >= 0.0));
     let yaml = std::fs::read_to_string(out_dir.join("map.yaml")).unwrap();
     assert!(yaml.contains("image: map.pgm") && yaml.contains("resolution: 0.05"), "{yaml}");
     assert!(std::fs::read(out_dir.join("map.pgm")).unwrap().starts_with(b"P5"));
     assert!(out_dir.join("map.png").exists());
     let tum = out_dir.join("trajectory.tum");
-    assert_eq!(std::fs::read_to_string(&tum).unwrap().lines().filter(|l| !l.starts_with('#')).count(), 201);
+    assert_eq!(std::fs::read_to_string(&tum).unwrap().lines().filter(|l| !l.starts_with('#')).count(), 601);
     let (truth, _) = ok(&["eval", "truth", &log, tum.to_str().unwrap()]);
     let rmse: f64 = truth.split("ATE RMSE ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
-    assert!(rmse < 0.15, "{truth}");
+    assert!(rmse < 0.3, "{truth}");
     let q = dir.path().join("q.pgm");
     let (qout, _) = ok(&["quantize", out_dir.join("map.pgm").to_str().unwrap(), "-o", q.to_str().unwrap()]);
     assert!(qout.contains("background 205"), "{qout}");

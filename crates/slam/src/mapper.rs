@@ -40,6 +40,9 @@ pub struct MapperOptions {
     /// A loop closure is rejected when the translations scoring nearly as well as its best
     /// spread wider than this (standard deviation, metres): the match is ambiguous.
     pub loop_max_spread: f64,
+    /// ... or when its match's translational information in the weakest direction is less
+    /// than this fraction of the strongest (a featureless corridor).
+    pub loop_min_conditioning: f64,
 }
 
 impl Default for MapperOptions {
@@ -59,6 +62,7 @@ impl Default for MapperOptions {
             loop_score: 0.55,
             loop_map_scans: 8,
             loop_max_spread: 0.3,
+            loop_min_conditioning: 0.02,
         }
     }
 }
@@ -289,7 +293,14 @@ impl Mapper {
         let m = refine(&field, points, found.pose, found.pose, 20);
         // An ambiguous match (poses far apart score nearly as well: a featureless corridor,
         // a row of identical doors) would assert a place it cannot tell: not a closure.
-        if m.score < o.loop_score || found.spread > o.loop_max_spread {
+        // ... and so is one whose scan pins one direction far less than the other (the
+        // weakest translational information under a fiftieth of the strongest: only a
+        // corridor's side walls, none across it, on the map's known part).
+        let conditioning = translation_conditioning(&hessian(&field, points, m.pose));
+        if m.score < o.loop_score
+            || found.spread > o.loop_max_spread
+            || conditioning < o.loop_min_conditioning
+        {
             self.stats.loops_rejected += 1;
             return;
         }
@@ -323,4 +334,13 @@ impl Mapper {
             n.pose = p;
         }
     }
+}
+
+/// The ratio of the smallest to the largest eigenvalue of the translational (x, y) block of a
+/// match's Hessian: 1 when the scan pins every direction alike, near 0 along a corridor.
+fn translation_conditioning(h: &nalgebra::Matrix3<f64>) -> f64 {
+    let (a, b, c) = (h[(0, 0)], h[(1, 1)], h[(0, 1)]);
+    let half = (a + b) / 2.0;
+    let root = ((a - b).powi(2) / 4.0 + c * c).sqrt();
+    if half + root > 0.0 { (half - root) / (half + root) } else { 0.0 }
 }
