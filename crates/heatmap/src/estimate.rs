@@ -42,10 +42,11 @@ pub struct EstimateOptions {
     pub ranges_m: Vec<f64>,
     /// The rest of the model.
     pub model: DetectionModel,
-    /// Coarse search cell, metres.
-    pub coarse_m: f64,
-    /// Fine search cell, metres.
-    pub fine_m: f64,
+    /// The search's cell sizes, coarse to fine, metres: the first covers the whole region,
+    /// each next one the cell of the one before around the best candidates.
+    pub steps_m: Vec<f64>,
+    /// Candidates of the coarse search refined further.
+    pub keep: usize,
     /// Tags read in fewer cycles than this are not estimated.
     pub min_detections: usize,
 }
@@ -61,8 +62,8 @@ impl Default for EstimateOptions {
                 p_max: 0.95,
                 p_floor: 0.002,
             },
-            coarse_m: 0.2,
-            fine_m: 0.04,
+            steps_m: vec![0.5, 0.1, 0.02],
+            keep: 4,
             min_detections: 3,
         }
     }
@@ -85,55 +86,79 @@ pub struct Estimate {
     pub range_m: f64,
     /// Log-likelihood of the cycles at the estimate.
     pub log_likelihood: f64,
-    /// Standard deviation of the position over the coarse search's likelihood, metres
-    /// (cycles treated as independent, so optimistic).
+    /// Standard deviation of the position over the coarse search's likelihood (its cells
+    /// are the first search step), metres; cycles are treated as independent, so optimistic.
     pub spread_m: f64,
 }
 
-/// The cycles near a tag's candidates: every read, and the misses bucketed in square cells
-/// of the model's reach so that a candidate visits only the misses that can tell.
+/// The cycles near a tag's candidates. Cycles from nearly the same antenna pose (within a
+/// 5 cm cell and 3° of heading: at 20 cycles a second the robot makes many) are one entry
+/// with their counts of reads and misses, and the entries are bucketed in square cells of the
+/// model's reach, so that a candidate visits only the cycles that can tell: beyond the reach
+/// the model is at its floor for every candidate.
 struct Evidence {
-    reads: Vec<Pose2>,
-    misses: std::collections::HashMap<(i64, i64), Vec<Pose2>>,
+    cells: std::collections::HashMap<(i64, i64), Vec<Entry>>,
+    reads: u32,
     reach: f64,
     count: usize,
 }
 
+/// Cycles from one antenna pose: how many read the tag and how many missed it.
+#[derive(Clone, Copy)]
+struct Entry {
+    antenna: Pose2,
+    reads: u32,
+    misses: u32,
+}
+
 impl Evidence {
     fn new(near: &[(Pose2, bool)], reach: f64) -> Evidence {
-        let mut misses: std::collections::HashMap<(i64, i64), Vec<Pose2>> = Default::default();
-        let mut reads = Vec::new();
+        let mut poses: std::collections::BTreeMap<(i64, i64, i64), Entry> = Default::default();
+        let heading_bin = 3f64.to_radians();
         for &(a, read) in near {
+            let key = (
+                (a.x / 0.05).floor() as i64,
+                (a.y / 0.05).floor() as i64,
+                (a.theta / heading_bin).floor() as i64,
+            );
+            let e = poses.entry(key).or_insert(Entry { antenna: a, reads: 0, misses: 0 });
             if read {
-                reads.push(a);
+                e.reads += 1;
             } else {
-                misses
-                    .entry(((a.x / reach).floor() as i64, (a.y / reach).floor() as i64))
-                    .or_default()
-                    .push(a);
+                e.misses += 1;
             }
         }
-        Evidence { reads, misses, reach, count: near.len() }
+        let mut cells: std::collections::HashMap<(i64, i64), Vec<Entry>> = Default::default();
+        let mut reads = 0;
+        for e in poses.into_values() {
+            reads += e.reads;
+            let key = ((e.antenna.x / reach).floor() as i64, (e.antenna.y / reach).floor() as i64);
+            cells.entry(key).or_default().push(e);
+        }
+        Evidence { cells, reads, reach, count: near.len() }
     }
 
-    /// The log-likelihood of the cycles for a tag at `(x, y)`. A miss from beyond the reach
-    /// (where the model is at its floor for every candidate) adds the same ln(1 − floor) ≈ 0
-    /// to every candidate and is skipped.
+    /// The log-likelihood of the cycles for a tag at `(x, y)`. A read from beyond the reach
+    /// counts at the model's floor; a miss from there adds ln(1 − floor) ≈ 0 to every
+    /// candidate alike and is skipped.
     fn log_likelihood(&self, model: &DetectionModel, x: f64, y: f64) -> f64 {
-        let mut ll: f64 = self.reads.iter().map(|&a| model.probability(a, x, y).ln()).sum();
         let (cx, cy) = ((x / self.reach).floor() as i64, (y / self.reach).floor() as i64);
         let reach2 = self.reach * self.reach;
+        let (mut ll, mut close_reads) = (0.0, 0);
         for bx in cx - 1..=cx + 1 {
             for by in cy - 1..=cy + 1 {
-                let Some(cell) = self.misses.get(&(bx, by)) else { continue };
-                for a in cell {
-                    if (a.x - x).powi(2) + (a.y - y).powi(2) < reach2 {
-                        ll += (1.0 - model.probability(*a, x, y)).ln();
+                let Some(cell) = self.cells.get(&(bx, by)) else { continue };
+                for e in cell {
+                    if (e.antenna.x - x).powi(2) + (e.antenna.y - y).powi(2) >= reach2 {
+                        continue;
                     }
+                    let p = model.probability(e.antenna, x, y);
+                    ll += f64::from(e.reads) * p.ln() + f64::from(e.misses) * (1.0 - p).ln();
+                    close_reads += e.reads;
                 }
             }
         }
-        ll
+        ll + f64::from(self.reads - close_reads) * model.p_floor.ln()
     }
 }
 
@@ -166,56 +191,65 @@ pub fn estimate(cycles: &[Cycle], epc: &Epc, options: &EstimateOptions) -> Optio
         .map(|c| (c.antenna, c.rssi(epc).is_some()))
         .collect();
     let evidence = Evidence::new(&near, reach);
-    let step = options.coarse_m;
+    // Coarse to fine: the whole region on the first step for every range; then around the
+    // best few of those, each finer step within the last one's cell.
+    let step = options.steps_m.first().copied().unwrap_or(0.2).max(1e-3);
     let nx = ((sx1 - sx0) / step).ceil() as usize + 1;
     let ny = ((sy1 - sy0) / step).ceil() as usize + 1;
-    let mut best = (f64::MIN, 0.0, 0.0, options.model);
-    let mut grid_of_best = Vec::new();
+    let mut coarse: Vec<(f64, f64, f64, f64)> = Vec::new(); // (ll, x, y, range)
     for &range in &options.ranges_m {
         let model = DetectionModel { range_m: range, ..options.model };
-        let mut grid = Vec::with_capacity(nx * ny);
         for iy in 0..ny {
             for ix in 0..nx {
                 let (x, y) = (sx0 + ix as f64 * step, sy0 + iy as f64 * step);
-                let ll = evidence.log_likelihood(&model, x, y);
-                grid.push((ll, x, y));
-                if ll > best.0 {
-                    best = (ll, x, y, model);
+                coarse.push((evidence.log_likelihood(&model, x, y), x, y, range));
+            }
+        }
+    }
+    coarse.sort_by(|a, b| {
+        b.0.total_cmp(&a.0).then(a.3.total_cmp(&b.3)).then(a.1.total_cmp(&b.1)).then(a.2.total_cmp(&b.2))
+    });
+    let (ll_max, best_range) = (coarse[0].0, coarse[0].3);
+    // The spread: the likelihood over the best range's coarse grid.
+    let grid = || coarse.iter().filter(|g| g.3 == best_range);
+    let total: f64 = grid().map(|g| (g.0 - ll_max).exp()).sum();
+    let mx = grid().map(|g| g.1 * (g.0 - ll_max).exp()).sum::<f64>() / total;
+    let my = grid().map(|g| g.2 * (g.0 - ll_max).exp()).sum::<f64>() / total;
+    let var =
+        grid().map(|g| ((g.1 - mx).powi(2) + (g.2 - my).powi(2)) * (g.0 - ll_max).exp()).sum::<f64>() / total;
+    let mut kept: Vec<(f64, f64, f64, f64)> = coarse.into_iter().take(options.keep.max(1)).collect();
+    let mut last = step;
+    for &fine in options.steps_m.iter().skip(1) {
+        let n = (last / fine).ceil() as i64;
+        let mut refined = Vec::with_capacity(kept.len());
+        for &(ll, cx, cy, range) in &kept {
+            let model = DetectionModel { range_m: range, ..options.model };
+            let mut best = (ll, cx, cy, range);
+            for iy in -n..=n {
+                for ix in -n..=n {
+                    let (x, y) = (cx + ix as f64 * fine, cy + iy as f64 * fine);
+                    let ll = evidence.log_likelihood(&model, x, y);
+                    if ll > best.0 {
+                        best = (ll, x, y, range);
+                    }
                 }
             }
+            refined.push(best);
         }
-        if best.3.range_m == range {
-            grid_of_best = grid;
-        }
+        refined.sort_by(|a, b| b.0.total_cmp(&a.0));
+        refined.truncate(1);
+        kept = refined;
+        last = fine;
     }
-    let (ll_max, cx, cy, model) = best;
-    let w: Vec<f64> = grid_of_best.iter().map(|g| (g.0 - ll_max).exp()).collect();
-    let total: f64 = w.iter().sum();
-    let mx = grid_of_best.iter().zip(&w).map(|(g, w)| g.1 * w).sum::<f64>() / total;
-    let my = grid_of_best.iter().zip(&w).map(|(g, w)| g.2 * w).sum::<f64>() / total;
-    let var =
-        grid_of_best.iter().zip(&w).map(|(g, w)| ((g.1 - mx).powi(2) + (g.2 - my).powi(2)) * w).sum::<f64>()
-            / total;
-    // The fine search around the coarse best.
-    let mut fine = (ll_max, cx, cy);
-    let n = (step / options.fine_m).ceil() as i64;
-    for iy in -n..=n {
-        for ix in -n..=n {
-            let (x, y) = (cx + ix as f64 * options.fine_m, cy + iy as f64 * options.fine_m);
-            let ll = evidence.log_likelihood(&model, x, y);
-            if ll > fine.0 {
-                fine = (ll, x, y);
-            }
-        }
-    }
+    let (ll, x, y, range) = kept[0];
     Some(Estimate {
         epc: epc.clone(),
-        x: fine.1,
-        y: fine.2,
+        x,
+        y,
         detections: reads.len(),
         cycles: evidence.count,
-        range_m: model.range_m,
-        log_likelihood: fine.0,
+        range_m: range,
+        log_likelihood: ll,
         spread_m: var.sqrt(),
     })
 }
