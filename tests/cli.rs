@@ -543,3 +543,29 @@ fn heatmap_places_reads_on_the_path_and_locates_the_tags() {
     assert_eq!(out.status.code(), Some(1));
     assert!(text(&out.stderr).contains("/nonexistent.mcap"), "{}", text(&out.stderr));
 }
+
+#[test]
+fn run_reports_a_configured_camera_that_is_missing_and_requiring_it_fails() {
+    use rfidbot_msgs::Message;
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("robot.toml");
+    std::fs::write(&config, "[camera]\ndevice = \"/nonexistent/video9\"\n").unwrap();
+    let path = dir.path().join("cam.mcap");
+    let base = ["run", "--sim", "seed-test1", "--duration", "3", "-q", "--config", config.to_str().unwrap()];
+    // Not required: the run goes on and the camera's trouble is on /diagnostics.
+    let (out, _) = ok(&[&base[..], &["-o", path.to_str().unwrap()]].concat());
+    assert!(out.contains("camera: error no camera at /nonexistent/video9"), "{out}");
+    let log = read_mcap(&path);
+    assert!(log.records.iter().any(
+        |r| matches!(&r.message, Message::Diagnostics(d) if d.device == "camera" && d.level == "error")
+    ));
+    // Required: the run fails, saying why.
+    let path2 = dir.path().join("cam2.mcap");
+    let out = rfidbot(&[&base[..], &["--require", "camera", "-o", path2.to_str().unwrap()]].concat());
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("required device failed: camera: no camera at"),
+        "{}",
+        text(&out.stderr)
+    );
+}

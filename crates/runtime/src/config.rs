@@ -32,6 +32,14 @@ read_timeout_ms = 50
 # Where the antenna sits on the robot (its boresight is theta_deg).
 mount = { x = 0.05, y = 0.0, theta_deg = 0.0 }
 
+# A USB camera (V4L2, MJPEG) recording to /camera/image/compressed: uncomment the section to
+# use one. (Built in unless rfidbot was built with --no-default-features.)
+# [camera]
+# device = "/dev/video0"
+# width = 640
+# height = 480
+# fps = 10
+
 [log]
 # Where `rfidbot run` writes its MCAP logs (one file per run, named by the start time).
 dir = "logs"
@@ -42,7 +50,7 @@ dir = "logs"
 mode = "hallway"
 
 [run]
-# Devices that must open for the run to go on ("laser", "create", "rfid"); the others are
+# Devices that must open for the run to go on ("laser", "create", "rfid", "camera"); the others are
 # reported when they fail and retried while the run goes on.
 require = []
 "#;
@@ -128,6 +136,26 @@ impl Default for RfidConfig {
     }
 }
 
+/// The camera (used when its section is present).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraConfig {
+    /// The V4L2 device.
+    pub device: String,
+    /// Frame width asked for, pixels.
+    pub width: u32,
+    /// Frame height asked for, pixels.
+    pub height: u32,
+    /// Frames per second asked for.
+    pub fps: u32,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        CameraConfig { device: "/dev/video0".into(), width: 640, height: 480, fps: 10 }
+    }
+}
+
 /// Logs.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -175,6 +203,7 @@ struct File {
     create: CreateConfig,
     laser: LaserConfig,
     rfid: RfidConfig,
+    camera: Option<CameraConfig>,
     log: LogConfig,
     behavior: BehaviorSection,
     run: RunSection,
@@ -189,6 +218,8 @@ pub struct RobotConfig {
     pub laser: LaserConfig,
     /// The RFID reader.
     pub rfid: RfidConfig,
+    /// The camera, when there is one.
+    pub camera: Option<CameraConfig>,
     /// Logs.
     pub log: LogConfig,
     /// Behaviour.
@@ -216,7 +247,7 @@ pub struct ConfigError {
 }
 
 /// The devices a run knows.
-pub const DEVICES: [&str; 3] = ["laser", "create", "rfid"];
+pub const DEVICES: [&str; 4] = ["laser", "create", "rfid", "camera"];
 
 impl RobotConfig {
     /// Parses `robot.toml`'s text.
@@ -247,7 +278,10 @@ impl RobotConfig {
         }
         for d in &f.run.require {
             if !DEVICES.contains(&d.as_str()) {
-                return Err(bad("require", format!("unknown device {d:?} (laser, create, rfid)")));
+                return Err(bad("require", format!("unknown device {d:?} (laser, create, rfid, camera)")));
+            }
+            if d == "camera" && f.camera.is_none() {
+                return Err(bad("require", "camera is required but there is no [camera] section".into()));
             }
         }
         for (key, m) in [("mount", f.laser.mount), ("mount", f.rfid.mount)] {
@@ -255,10 +289,19 @@ impl RobotConfig {
                 return Err(bad(key, "mount values must be finite".into()));
             }
         }
+        if let Some(c) = &f.camera {
+            if !(16..=8192).contains(&c.width) || !(16..=8192).contains(&c.height) {
+                return Err(bad("width", format!("{}×{} is not a camera frame size", c.width, c.height)));
+            }
+            if !(1..=120).contains(&c.fps) {
+                return Err(bad("fps", format!("{} frames per second is outside 1..120", c.fps)));
+            }
+        }
         Ok(RobotConfig {
             create: f.create,
             laser: f.laser,
             rfid: f.rfid,
+            camera: f.camera,
             log: f.log,
             behavior: f.behavior.mode,
             run: f.run,
@@ -321,5 +364,27 @@ mod tests {
         assert!(e.contains("require: unknown device \"radar\""), "{e}");
         let e = RobotConfig::parse("robot.toml", "[laser]\nbaud = \"fast\"\n").unwrap_err().to_string();
         assert!(e.starts_with("robot.toml:2: invalid type"), "{e}");
+        let e = RobotConfig::parse("robot.toml", "[camera]\nfps = 500\n").unwrap_err().to_string();
+        assert_eq!(e, "robot.toml:2: fps: 500 frames per second is outside 1..120");
+        let e = RobotConfig::parse("robot.toml", "[run]\nrequire = [\"camera\"]\n").unwrap_err().to_string();
+        assert!(e.contains("no [camera] section"), "{e}");
+    }
+
+    #[test]
+    fn a_camera_section_turns_the_camera_on_with_defaults() {
+        assert_eq!(RobotConfig::default().camera, None);
+        let c = RobotConfig::parse("robot.toml", "[camera]\ndevice = \"/dev/video2\"\n").unwrap();
+        assert_eq!(c.camera, Some(CameraConfig { device: "/dev/video2".into(), ..CameraConfig::default() }));
+        // The example's commented section, uncommented, is valid.
+        let uncommented = EXAMPLE
+            .replace("# [camera]", "[camera]")
+            .replace("# device", "device")
+            .replace("# width", "width")
+            .replace("# height", "height")
+            .replace("# fps", "fps");
+        assert_eq!(
+            RobotConfig::parse("example", &uncommented).unwrap().camera,
+            Some(CameraConfig::default())
+        );
     }
 }

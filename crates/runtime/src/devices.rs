@@ -224,3 +224,59 @@ pub(crate) fn laser_mount(config: &RobotConfig) -> Pose2 {
     let m = config.laser.mount;
     Pose2::new(m.x, m.y, m.theta_deg.to_radians())
 }
+
+/// The camera, when robot.toml has one.
+#[cfg(feature = "camera")]
+pub(crate) fn spawn_camera(
+    config: &crate::config::CameraConfig,
+    bus: Bus,
+    stop: watch::Receiver<bool>,
+    first: FirstResult,
+) -> JoinHandle<()> {
+    use rfidbot_camera::driver::{DriverConfig, Event, Notice, Output, run};
+    let dc = DriverConfig {
+        width: config.width,
+        height: config.height,
+        fps: config.fps,
+        ..DriverConfig::new(&config.device)
+    };
+    tokio::spawn(async move {
+        let (tx, mut rx) = mpsc::channel(64);
+        let driver = tokio::spawn(run(dc, tx, stop));
+        let mut health = Health::new("camera", bus.clone(), first);
+        while let Some(out) = rx.recv().await {
+            match out {
+                Output::Record(r) => bus.publish(r),
+                Output::Notice(Notice::OpenFailed { reason, .. } | Notice::Disconnected { reason }) => {
+                    health.failed(reason)
+                }
+                Output::Notice(Notice::Session(Event::Streaming { width, height, format })) => {
+                    health.up(format!("{width}×{height} {format}"))
+                }
+                Output::Notice(Notice::Session(Event::BadFrame(_))) => health.count("bad_frames_seen"),
+                Output::Notice(Notice::Stats(s)) => health.counters(BTreeMap::from([
+                    ("frames".into(), s.frames),
+                    ("bad_frames".into(), s.bad_frames),
+                    ("reconnects".into(), s.reconnects),
+                ])),
+            }
+        }
+        let _ = driver.await;
+    })
+}
+
+/// Without the camera feature a configured camera is an error on the bus, not silence.
+#[cfg(not(feature = "camera"))]
+pub(crate) fn spawn_camera(
+    _config: &crate::config::CameraConfig,
+    bus: Bus,
+    _stop: watch::Receiver<bool>,
+    first: FirstResult,
+) -> JoinHandle<()> {
+    tokio::spawn(async move {
+        let mut health = Health::new("camera", bus, first);
+        health.failed(
+            "robot.toml has a [camera] but this rfidbot was built without the `camera` feature".into(),
+        );
+    })
+}

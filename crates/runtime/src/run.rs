@@ -13,7 +13,7 @@ use tokio::sync::{mpsc, oneshot, watch};
 
 use crate::bus::Bus;
 use crate::config::{Behavior, RobotConfig};
-use crate::devices::{laser_mount, spawn_create, spawn_laser, spawn_rfid};
+use crate::devices::{laser_mount, spawn_camera, spawn_create, spawn_laser, spawn_rfid};
 use crate::recorder::{RecorderStats, record};
 use crate::status::Status;
 
@@ -132,6 +132,9 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
     let laser = spawn_laser(&config, bus.clone(), laser_stop, first_laser);
     let rfid = spawn_rfid(&config, bus.clone(), rfid_stop, first_rfid);
     let (cmd_tx, create) = spawn_create(&config, bus.clone(), create_stop, first_create);
+    let (camera_stop_tx, camera_stop) = watch::channel(false);
+    let (first_camera, camera_up) = oneshot::channel();
+    let camera = config.camera.as_ref().map(|c| spawn_camera(c, bus.clone(), camera_stop, first_camera));
 
     let teleop = options.teleop.clone().unwrap_or_else(|| Teleop::new(config.behavior));
     let controller =
@@ -162,7 +165,7 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
 
     // Required devices must come up.
     let mut failure = None;
-    for (name, up) in [("laser", laser_up), ("rfid", rfid_up), ("create", create_up)] {
+    for (name, up) in [("laser", laser_up), ("rfid", rfid_up), ("create", create_up), ("camera", camera_up)] {
         if config.run.require.iter().any(|d| d == name) {
             match tokio::time::timeout(Duration::from_secs(10), up).await {
                 Ok(Ok(Ok(()))) => {}
@@ -193,6 +196,10 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
     let _ = rfid_stop_tx.send(true);
     let _ = tokio::time::timeout(Duration::from_secs(3), laser).await;
     let _ = tokio::time::timeout(Duration::from_secs(3), rfid).await;
+    let _ = camera_stop_tx.send(true);
+    if let Some(camera) = camera {
+        let _ = tokio::time::timeout(Duration::from_secs(3), camera).await;
+    }
     let _ = aux_stop_tx.send(true);
     if let Some(t) = sampler_task {
         let _ = t.await;
