@@ -43,6 +43,9 @@ pub struct MapperOptions {
     /// ... or when its match's translational information in the weakest direction is less
     /// than this fraction of the strongest (a featureless corridor).
     pub loop_min_conditioning: f64,
+    /// Loop closures are searched for once per this much travel (metres; turning counts 0.2 m
+    /// a radian).
+    pub loop_search_every: f64,
 }
 
 impl Default for MapperOptions {
@@ -53,7 +56,7 @@ impl Default for MapperOptions {
             max_range: 25.0,
             min_range: 0.1,
             local_scans: 15,
-            window: Window { linear: 0.5, angular: 0.35 },
+            window: Window { linear: 0.3, angular: 0.2 },
             sigma: 0.07,
             loop_radius: 4.0,
             loop_min_gap: 40,
@@ -63,6 +66,7 @@ impl Default for MapperOptions {
             loop_map_scans: 8,
             loop_max_spread: 0.3,
             loop_min_conditioning: 0.02,
+            loop_search_every: 0.5,
         }
     }
 }
@@ -107,6 +111,8 @@ pub struct Mapper {
     edges: Vec<Edge>,
     stats: MapperStats,
     since_loop: usize,
+    /// Travel at the last loop-closure search, metres.
+    last_search_travel: f64,
 }
 
 impl Mapper {
@@ -264,9 +270,17 @@ impl Mapper {
     fn try_loop_closure(&mut self) {
         let o = self.options.clone();
         let k = self.nodes.len() - 1;
-        if k < o.loop_min_gap || self.nodes[k].points.len() < 20 || self.since_loop < 3 || k % 2 == 1 {
+        // Search again only once the robot has moved on (a dense log's scans, 10 a second,
+        // would search the same place over and over).
+        let moved = self.nodes[k].travel - self.last_search_travel;
+        if k < o.loop_min_gap
+            || self.nodes[k].points.len() < 20
+            || self.since_loop < 3
+            || moved < o.loop_search_every
+        {
             return;
         }
+        self.last_search_travel = self.nodes[k].travel;
         let me = self.nodes[k].pose;
         // The nearest old scan.
         let travel = self.nodes[k].travel;
