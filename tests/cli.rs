@@ -539,6 +539,23 @@ fn heatmap_places_reads_on_the_path_and_locates_the_tags() {
             (r[1].parse().unwrap(), r[2].parse().unwrap(), r[7].parse().unwrap());
         assert!((x - true_x).abs() < 1.0 && y.abs() < 1.1, "{r:?}");
     }
+    // On the SLAM map: the poses from its trajectory, the map drawn under the heat.
+    let map_dir = dir.path().join("map");
+    ok(&["map", &log, "-o", map_dir.to_str().unwrap(), "-q"]);
+    let on_map = dir.path().join("on-map");
+    let (out, _) = ok(&[
+        "heatmap",
+        &log,
+        "--trajectory",
+        map_dir.join("trajectory.tum").to_str().unwrap(),
+        "--map",
+        map_dir.join("map.yaml").to_str().unwrap(),
+        "-o",
+        on_map.to_str().unwrap(),
+    ]);
+    assert!(out.contains("path aligned onto the true path"), "{out}");
+    let png = image::open(on_map.join(format!("heatmap-{}.png", rows[0][0]))).unwrap().to_rgb8();
+    assert!(png.pixels().any(|p| p.0 == [255, 255, 255]), "the map's free space is drawn");
     let out = rfidbot(&["heatmap", "/nonexistent.mcap", "-o", out_dir.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(1));
     assert!(text(&out.stderr).contains("/nonexistent.mcap"), "{}", text(&out.stderr));

@@ -28,8 +28,8 @@ pub fn parse_format(name: &str) -> Result<Format, String> {
 
 /// Reads one log, printing to stderr what was skipped (with `say_skipped`), bad or cut short.
 pub fn read_log(path: &Path, args: &ReadArgs, say_skipped: bool) -> Result<(Log, Format)> {
-    let (log, format) = read_file(path, args.from, ReadOptions { lenient: args.lenient })
-        .with_context(|| format!("cannot read {}", path.display()))?;
+    let (log, format) =
+        read_file(path, args.from, ReadOptions { lenient: args.lenient }).context("cannot read")?;
     let r = &log.report;
     for (what, n) in r.skipped.iter().filter(|_| say_skipped) {
         eprintln!("{}: skipped {n} × {what}", path.display());

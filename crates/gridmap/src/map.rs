@@ -48,7 +48,7 @@ pub enum MapError {
         message: String,
     },
     /// The file system said no.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file.
         path: PathBuf,

@@ -41,24 +41,33 @@ pub struct Heatmap {
 
 impl Heatmap {
     /// The grid of cell size `resolution` (metres) covering every cycle's antenna position
-    /// with `margin` metres around.
-    pub fn geometry_for(cycles: &[Cycle], resolution: f64, margin: f64) -> GridGeometry {
+    /// with `margin` metres around, and `also` (min x, min y, max x, max y: a map's extent,
+    /// say) when given.
+    pub fn geometry_for(
+        cycles: &[Cycle],
+        resolution: f64,
+        margin: f64,
+        also: Option<[f64; 4]>,
+    ) -> GridGeometry {
         let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
         for c in cycles {
-            x0 = x0.min(c.antenna.x);
-            y0 = y0.min(c.antenna.y);
-            x1 = x1.max(c.antenna.x);
-            y1 = y1.max(c.antenna.y);
+            x0 = x0.min(c.antenna.x - margin);
+            y0 = y0.min(c.antenna.y - margin);
+            x1 = x1.max(c.antenna.x + margin);
+            y1 = y1.max(c.antenna.y + margin);
         }
-        if cycles.is_empty() {
-            (x0, y0, x1, y1) = (0.0, 0.0, 0.0, 0.0);
+        if let Some([ax0, ay0, ax1, ay1]) = also {
+            (x0, y0, x1, y1) = (x0.min(ax0), y0.min(ay0), x1.max(ax1), y1.max(ay1));
         }
-        let origin_x = ((x0 - margin) / resolution).floor() * resolution;
-        let origin_y = ((y0 - margin) / resolution).floor() * resolution;
+        if x0 > x1 {
+            (x0, y0, x1, y1) = (-margin, -margin, margin, margin);
+        }
+        let origin_x = (x0 / resolution).floor() * resolution;
+        let origin_y = (y0 / resolution).floor() * resolution;
         GridGeometry {
             resolution,
-            width: ((x1 + margin - origin_x) / resolution).ceil() as usize + 1,
-            height: ((y1 + margin - origin_y) / resolution).ceil() as usize + 1,
+            width: ((x1 - origin_x) / resolution).ceil() as usize + 1,
+            height: ((y1 - origin_y) / resolution).ceil() as usize + 1,
             origin_x,
             origin_y,
         }
@@ -128,7 +137,9 @@ mod tests {
             cycle(2.1, vec![(a.clone(), -40.0)]),
         ];
         assert_eq!(tags_in_order(&cycles), vec![b.clone(), a.clone()]);
-        let g = Heatmap::geometry_for(&cycles, 1.0, 0.0);
+        let g = Heatmap::geometry_for(&cycles, 1.0, 0.0, None);
+        let wider = Heatmap::geometry_for(&cycles, 1.0, 0.0, Some([-5.0, -1.0, 1.0, 1.0]));
+        assert!(wider.origin_x <= -5.0 && wider.width > g.width);
         let h = Heatmap::build(&cycles, &a, g);
         let first = h.cell(g.cell_of(0.1, 0.0).unwrap().0, 0);
         assert_eq!((first.cycles, first.detections), (3, 1));

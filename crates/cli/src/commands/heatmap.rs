@@ -34,6 +34,10 @@ pub struct HeatmapArgs {
     /// (/localization/pose, /ground_truth/pose, /odom, the first present)
     #[arg(long, value_name = "TUM")]
     trajectory: Option<PathBuf>,
+    /// A map (map_server YAML, e.g. `rfidbot map`'s DIR/map.yaml) drawn under the heatmaps; it
+    /// must be in the frame of the poses (give `rfidbot map`'s trajectory.tum with its map)
+    #[arg(long, value_name = "YAML")]
+    map: Option<PathBuf>,
     /// Heatmap cell size, metres
     #[arg(long, default_value_t = 0.25)]
     resolution: f64,
@@ -90,14 +94,23 @@ impl HeatmapArgs {
 
         std::fs::create_dir_all(&self.output)
             .with_context(|| format!("cannot create {}", self.output.display()))?;
-        let geometry = Heatmap::geometry_for(&cycles, self.resolution, 3.0);
+        let map = match &self.map {
+            Some(path) => Some(rfidbot_gridmap::OccupancyMap::load(path)?),
+            None => None,
+        };
+        let extent = map.as_ref().map(|m| {
+            let g = m.geometry;
+            let (w, h) = g.extent();
+            [g.origin_x, g.origin_y, g.origin_x + w, g.origin_y + h]
+        });
+        let geometry = Heatmap::geometry_for(&cycles, self.resolution, 3.0, extent);
         let mut csv = String::from("epc,x,y,detections,cycles,range_m,spread_m,true_x,true_y,error_m\n");
         let mut errors = Vec::new();
         for (tag, est) in tags.iter().zip(&estimates) {
             let heatmap = Heatmap::build(&cycles, tag, geometry);
             let true_at = truth.as_ref().and_then(|t| t.position(tag));
             let png = self.output.join(format!("heatmap-{tag}.png"));
-            render(&heatmap, est.as_ref(), true_at)
+            render(&heatmap, map.as_ref(), est.as_ref(), true_at)
                 .save(&png)
                 .with_context(|| format!("cannot write {}", png.display()))?;
             let Some(e) = est else {
@@ -194,11 +207,28 @@ impl Truth {
 }
 
 /// Mean RSSI from blue (weakest) to red (strongest); dark grey where cycles missed the tag;
-/// light where the antenna never was.
-fn render(h: &Heatmap, est: Option<&Estimate>, truth: Option<(f64, f64)>) -> RgbImage {
+/// under them the map (walls black, free space white) or, without one, light grey.
+fn render(
+    h: &Heatmap,
+    map: Option<&rfidbot_gridmap::OccupancyMap>,
+    est: Option<&Estimate>,
+    truth: Option<(f64, f64)>,
+) -> RgbImage {
     let g = h.geometry;
     let (w, ht) = (g.width as u32 * PIXELS_PER_CELL, g.height as u32 * PIXELS_PER_CELL);
     let mut img = RgbImage::from_pixel(w, ht, Rgb([236, 236, 236]));
+    if let Some(map) = map {
+        let px = g.resolution / f64::from(PIXELS_PER_CELL);
+        for (x, y, p) in img.enumerate_pixels_mut() {
+            let wx = g.origin_x + (f64::from(x) + 0.5) * px;
+            let wy = g.origin_y + (f64::from(ht - 1 - y) + 0.5) * px;
+            *p = match map.cell_at(wx, wy) {
+                rfidbot_gridmap::Cell::Occupied => Rgb([30, 30, 30]),
+                rfidbot_gridmap::Cell::Free => Rgb([255, 255, 255]),
+                rfidbot_gridmap::Cell::Unknown => Rgb([205, 205, 205]),
+            };
+        }
+    }
     let (lo, hi) = h.rssi_range().unwrap_or((0.0, 1.0));
     for row in 0..g.height {
         for col in 0..g.width {
