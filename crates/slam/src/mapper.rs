@@ -358,3 +358,31 @@ fn translation_conditioning(h: &nalgebra::Matrix3<f64>) -> f64 {
     let root = ((a - b).powi(2) / 4.0 + c * c).sqrt();
     if half + root > 0.0 { (half - root) / (half + root) } else { 0.0 }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix3;
+
+    #[test]
+    fn conditioning_is_one_for_a_corner_and_near_zero_for_a_corridor() {
+        let corner = Matrix3::new(50.0, 0.0, 0.0, 0.0, 50.0, 0.0, 0.0, 0.0, 9.0);
+        assert!((translation_conditioning(&corner) - 1.0).abs() < 1e-12);
+        // A corridor along a diagonal: strong across it, nothing along it.
+        let (c, s) = (0.6f64, 0.8f64);
+        let across = 80.0;
+        let corridor = Matrix3::new(
+            across * s * s,
+            -across * s * c,
+            0.0,
+            -across * s * c,
+            across * c * c,
+            0.0,
+            0.0,
+            0.0,
+            9.0,
+        );
+        assert!(translation_conditioning(&corridor) < 1e-9);
+        assert_eq!(translation_conditioning(&Matrix3::zeros()), 0.0);
+    }
+}
