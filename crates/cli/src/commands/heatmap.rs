@@ -187,9 +187,9 @@ impl Truth {
         let est = stamped(path.poses());
         // The true place of each tag in the path's frame: the path laid onto the true one,
         // the inverse of that applied to the tags.
-        let to_world = eval::rigid_alignment(&true_path, &est, 0.02).unwrap_or_default();
-        let aligned =
-            to_world != Pose2::default() && to_world.x.hypot(to_world.y) + to_world.theta.abs() > 1e-9;
+        // Without poses at common times the two frames cannot be related: no comparison.
+        let to_world = eval::rigid_alignment(&true_path, &est, 0.02)?;
+        let aligned = to_world.x.hypot(to_world.y) + to_world.theta.abs() > 1e-9;
         let to_path = to_world.inverse();
         let tags = tags
             .iter()
