@@ -482,13 +482,19 @@ fn eval_relations_gives_the_reference_scripts_numbers() {
     }
 }
 
-#[test]
-fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
+/// A temporary folder holding `s.mcap`: `seconds` of `rfidbot sim seed-test1`.
+fn simulated_hallway(seconds: &str) -> (tempfile::TempDir, String) {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("s.mcap").display().to_string();
+    ok(&["sim", "seed-test1", "-o", &log, "--duration", seconds, "-q"]);
+    (dir, log)
+}
+
+#[test]
+fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
     // Out along the featureless hallway and back: the return leg looks like the way out
     // shifted, and a loop closure that believed it would bend the map by metres.
-    ok(&["sim", "seed-test1", "-o", &log, "--duration", "60", "-q"]);
+    let (dir, log) = simulated_hallway("60");
     let out_dir = dir.path().join("map");
     let (out, _) = ok(&["map", &log, "-o", out_dir.to_str().unwrap(), "-q", "--timings"]);
     assert!(out.contains("mapped 601 scans"), "{out}");
@@ -514,9 +520,7 @@ fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
 
 #[test]
 fn heatmap_places_reads_on_the_path_and_locates_the_tags() {
-    let dir = tempfile::tempdir().unwrap();
-    let log = dir.path().join("s.mcap").display().to_string();
-    ok(&["sim", "seed-test1", "-o", &log, "--duration", "20", "-q"]);
+    let (dir, log) = simulated_hallway("20");
     let out_dir = dir.path().join("hm");
     let (out, _) = ok(&["heatmap", &log, "-o", out_dir.to_str().unwrap()]);
     assert!(out.contains("from /ground_truth/pose"), "{out}");

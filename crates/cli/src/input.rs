@@ -58,3 +58,20 @@ pub fn read_merged(paths: &[PathBuf], args: &ReadArgs) -> Result<Vec<rfidbot_msg
     }
     Ok(records)
 }
+
+/// The poses a log holds on `topic`, with their times.
+pub fn poses_on(
+    records: &[rfidbot_msgs::Record],
+    topic: &str,
+) -> Vec<(rfidbot_msgs::Time, rfidbot_msgs::Pose2)> {
+    records
+        .iter()
+        .filter(|r| r.topic == topic)
+        .filter_map(|r| rfidbot_logs::pose_of(&r.message).map(|p| (r.time, p)))
+        .collect()
+}
+
+/// Poses as the evaluation's `(seconds, x, y, θ)`.
+pub fn stamped(poses: &[(rfidbot_msgs::Time, rfidbot_msgs::Pose2)]) -> Vec<rfidbot_slam::eval::Stamped> {
+    poses.iter().map(|(t, p)| (t.as_secs_f64(), p.x, p.y, p.theta)).collect()
+}

@@ -310,10 +310,10 @@ impl Mapper {
         // ... and so is one whose scan pins one direction far less than the other (the
         // weakest translational information under a fiftieth of the strongest: only a
         // corridor's side walls, none across it, on the map's known part).
-        let conditioning = translation_conditioning(&hessian(&field, points, m.pose));
+        // (The Hessian only for a match that passed the cheaper tests.)
         if m.score < o.loop_score
             || found.spread > o.loop_max_spread
-            || conditioning < o.loop_min_conditioning
+            || translation_conditioning(&hessian(&field, points, m.pose)) < o.loop_min_conditioning
         {
             self.stats.loops_rejected += 1;
             return;

@@ -8,7 +8,7 @@ use rfidbot_heatmap::{Estimate, EstimateOptions, Heatmap, Trajectory, cycles, es
 use rfidbot_msgs::{Message, Pose2, Record, Time, topics};
 use rfidbot_slam::eval;
 
-use crate::input::{ReadArgs, read_log};
+use crate::input::{ReadArgs, poses_on, read_log, stamped};
 
 /// Per-tag RFID heatmaps and tag positions from a run's reads and the robot's path.
 ///
@@ -159,14 +159,6 @@ impl HeatmapArgs {
     }
 }
 
-fn poses_on(records: &[Record], topic: &str) -> Vec<(Time, Pose2)> {
-    records
-        .iter()
-        .filter(|r| r.topic == topic)
-        .filter_map(|r| rfidbot_logs::pose_of(&r.message).map(|p| (r.time, p)))
-        .collect()
-}
-
 /// The simulator's tags, in the frame of the path the cycles were placed on.
 struct Truth {
     tags: Vec<(String, f64, f64)>,
@@ -180,9 +172,6 @@ impl Truth {
             Message::GroundTruthTags(t) if r.topic == topics::GROUND_TRUTH_TAGS => Some(t.tags.clone()),
             _ => None,
         })?;
-        let stamped = |poses: &[(Time, Pose2)]| -> Vec<eval::Stamped> {
-            poses.iter().map(|(t, p)| (t.as_secs_f64(), p.x, p.y, p.theta)).collect()
-        };
         let true_path = stamped(&poses_on(records, topics::GROUND_TRUTH_POSE));
         let est = stamped(path.poses());
         // The true place of each tag in the path's frame: the path laid onto the true one,

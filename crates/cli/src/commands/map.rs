@@ -8,7 +8,7 @@ use rfidbot_msgs::{Message, Pose2, Record, Time, topics};
 use rfidbot_slam::eval;
 use rfidbot_slam::{Mapper, MapperOptions};
 
-use crate::input::{ReadArgs, read_log};
+use crate::input::{ReadArgs, poses_on, read_log, stamped};
 
 /// Build a map from a log's laser scans and odometry: SLAM with loop closure.
 ///
@@ -318,18 +318,7 @@ pub struct EvalTruthArgs {
 impl EvalTruthArgs {
     pub fn run(self) -> Result<()> {
         let (log, _) = read_log(&self.log, &self.read, true)?;
-        let truth: Vec<eval::Stamped> = log
-            .records
-            .iter()
-            .filter(|r| r.topic == topics::GROUND_TRUTH_POSE)
-            .filter_map(|r| {
-                if let Message::Pose(p) = &r.message {
-                    Some((r.time.as_secs_f64(), p.pose.x, p.pose.y, p.pose.theta))
-                } else {
-                    None
-                }
-            })
-            .collect();
+        let truth = stamped(&poses_on(&log.records, topics::GROUND_TRUTH_POSE));
         if truth.is_empty() {
             bail!("{} has no /ground_truth/pose", self.log.display());
         }
