@@ -10,6 +10,10 @@ pub struct LikelihoodField {
     pub geometry: GridGeometry,
     values: Vec<f32>,
     unknown: f32,
+    /// `1 / 2σ²`, per square metre.
+    k: f64,
+    /// How far a point's influence reaches, metres.
+    reach: f64,
 }
 
 impl LikelihoodField {
@@ -58,7 +62,7 @@ impl LikelihoodField {
         }
         let k = 1.0 / (2.0 * sigma * sigma);
         let values = d2.iter().map(|&d| if d.is_finite() { (-(d * k)).exp() as f32 } else { 0.0 }).collect();
-        LikelihoodField { geometry, values, unknown: 0.0 }
+        LikelihoodField { geometry, values, unknown: 0.0, k, reach: reach as f64 * resolution }
     }
 
     /// The value at cell `(x, y)` (the unknown value off the grid).
@@ -70,10 +74,13 @@ impl LikelihoodField {
         }
     }
 
-    /// Marks cells that no beam crossed and no point is near as unknown (a negative value),
-    /// which scores skip: seeing past the map's edge is evidence neither for a pose nor against
-    /// it, so a scan is not pulled towards where the map happens to end. `rays` are the beams
-    /// of the map's scans: (laser position, end).
+    /// Marks as unknown (a negative value, which scores skip) every cell whose value the map
+    /// cannot vouch for: cells no beam crossed, and cells an unseen cell lies nearer to than
+    /// the nearest map point (an obstacle there would raise the value). Past the end of a
+    /// wall the field fades only because the map ends; a scan matched against that fade is
+    /// pulled back towards where the map is (along a corridor, every scan a little: the map
+    /// shrinks). `rays` are segments known to be seen: the beams of the map's scans (laser
+    /// position, end) and the walls between their ends.
     pub fn with_unknown(mut self, rays: &[([f64; 2], [f64; 2])]) -> LikelihoodField {
         let unknown = -1.0f32;
         let g = self.geometry;
@@ -96,10 +103,16 @@ impl LikelihoodField {
                 }
             });
         }
-        // Unseen is unknown, even near a point: past the end of a wall the map cannot say
-        // whether the wall goes on (a field that fades there would pull scans back).
-        for (v, s) in self.values.iter_mut().zip(&seen) {
-            if !*s {
+        // Distance to the nearest unseen cell, less half a cell (a point in it may lie that
+        // much nearer than its centre).
+        let unseen: Vec<bool> = seen.iter().map(|s| !s).collect();
+        let step = crate::distance::STEP;
+        let cap = ((self.reach / g.resolution).ceil() as u32 + 2) * step;
+        let to_unseen = crate::distance::chamfer(&unseen, g.width, g.height, cap);
+        for ((v, s), du) in self.values.iter_mut().zip(&seen).zip(&to_unseen) {
+            let du = (f64::from(*du) / f64::from(step) - 0.5) * g.resolution;
+            let d = if *v > 0.0 { (-f64::from(*v).ln() / self.k).sqrt() } else { self.reach };
+            if !*s || du < d {
                 *v = unknown;
             }
         }
@@ -154,12 +167,13 @@ impl LikelihoodField {
         let w = g.width.div_ceil(factor);
         let h = g.height.div_ceil(factor);
         let mut values = vec![0f32; w * h];
-        for y in 0..g.height {
-            for x in 0..g.width {
-                let v = self.values[y * g.width + x];
-                let i = (y / factor) * w + x / factor;
-                if v > values[i] {
-                    values[i] = v;
+        for (y, row) in self.values.chunks_exact(g.width).enumerate() {
+            let out = &mut values[(y / factor) * w..(y / factor + 1) * w];
+            for (o, cells) in out.iter_mut().zip(row.chunks(factor)) {
+                for &v in cells {
+                    if v > *o {
+                        *o = v;
+                    }
                 }
             }
         }
@@ -170,7 +184,7 @@ impl LikelihoodField {
             origin_x: g.origin_x,
             origin_y: g.origin_y,
         };
-        LikelihoodField { geometry, values, unknown: self.unknown }
+        LikelihoodField { geometry, values, unknown: self.unknown, k: self.k, reach: self.reach }
     }
 }
 

@@ -4,7 +4,7 @@ use rfidbot_msgs::{LaserScan, Pose2, Time};
 
 use crate::graph::{Edge, optimize};
 use crate::likelihood::LikelihoodField;
-use crate::matcher::{Window, correlative, hessian, refine};
+use crate::matcher::{Window, correlative, hessian, refine, weak_prior};
 
 /// Options, with defaults that suit 2-D laser logs of buildings.
 #[derive(Clone, Debug, PartialEq)]
@@ -15,6 +15,11 @@ pub struct MapperOptions {
     pub laser: Pose2,
     /// Readings beyond this are not used, metres.
     pub max_range: f64,
+    /// Readings within this fraction of the sensor's own maximum range are not used: near its
+    /// limit a sensor returns only the readings its noise made short (the others are "no
+    /// return"), so a wall seen there looks nearer than it is, and a scan matched against it
+    /// is pushed on (approaching an end wall) or back (leaving one).
+    pub range_margin: f64,
     /// Readings closer than this are not used (the robot itself), metres.
     pub min_range: f64,
     /// Scans in the local map a new scan is matched against.
@@ -46,6 +51,9 @@ pub struct MapperOptions {
     /// Loop closures are searched for once per this much travel (metres; turning counts 0.2 m
     /// a radian).
     pub loop_search_every: f64,
+    /// Consecutive readings closer than this are one wall in the map scans are matched
+    /// against (metres): farther apart, a gap (a doorway, an edge in depth).
+    pub wall_gap: f64,
 }
 
 impl Default for MapperOptions {
@@ -54,6 +62,7 @@ impl Default for MapperOptions {
             resolution: 0.05,
             laser: Pose2::default(),
             max_range: 25.0,
+            range_margin: 0.03,
             min_range: 0.1,
             local_scans: 15,
             window: Window { linear: 0.3, angular: 0.2 },
@@ -67,6 +76,7 @@ impl Default for MapperOptions {
             loop_max_spread: 0.3,
             loop_min_conditioning: 0.02,
             loop_search_every: 0.5,
+            wall_gap: 0.3,
         }
     }
 }
@@ -144,14 +154,14 @@ impl Mapper {
     /// Endpoints of a scan's usable readings in the robot frame, thinned to one per cell.
     pub fn scan_points(&self, scan: &LaserScan) -> Vec<[f64; 2]> {
         let o = &self.options;
-        let limit = f64::from(scan.range_max) - 1e-3;
+        let usable = self.usable(scan);
         let mut seen = std::collections::HashSet::new();
         let mut out = Vec::new();
-        for (angle, r) in scan.valid_readings() {
-            let r = f64::from(r);
-            if r < o.min_range || r > o.max_range || r >= limit {
+        for (i, &r) in scan.ranges.iter().enumerate() {
+            if !usable[i] {
                 continue;
             }
+            let (r, angle) = (f64::from(r), scan.angle(i));
             let p = o.laser.compose(&Pose2::new(r * angle.cos(), r * angle.sin(), 0.0));
             let key = ((p.x / o.resolution).floor() as i64, (p.y / o.resolution).floor() as i64);
             if seen.insert(key) {
@@ -161,19 +171,49 @@ impl Mapper {
         out
     }
 
+    /// Which readings of `scan` are used: valid, beyond the robot, and clear of the range
+    /// limit (the options' maximum or the sensor's own, whichever is nearer). Near a limit the
+    /// readings that come through are the ones their noise made short, so a wall there looks
+    /// nearer than it is; and any cut-off of our own does the same again if it is applied to
+    /// the reading itself. So a reading is kept when it is short of the limit by
+    /// [`MapperOptions::range_margin`] and a neighbouring reading is short of it by twice that:
+    /// the choice rests on the neighbours' noise, not on the reading's own.
+    fn usable(&self, scan: &LaserScan) -> Vec<bool> {
+        let o = &self.options;
+        let limit = f64::from(scan.range_max).min(o.max_range);
+        let (far, near) = (limit * (1.0 - o.range_margin), limit * (1.0 - 2.0 * o.range_margin));
+        let r = |i: usize| scan.ranges.get(i).copied().filter(|&r| scan.is_valid(r)).map(f64::from);
+        (0..scan.ranges.len())
+            .map(|i| {
+                let Some(ri) = r(i) else { return false };
+                let neighbour_near = [i.checked_sub(1), Some(i + 1)]
+                    .into_iter()
+                    .flatten()
+                    .any(|j| r(j).is_some_and(|rj| rj >= o.min_range && rj < near));
+                ri >= o.min_range && ri < far && neighbour_near
+            })
+            .collect()
+    }
+
     /// The beams of scans `range` in the world: (laser position, end or the end of the usable
     /// range), for the field's known space.
     fn world_rays(&self, range: std::ops::Range<usize>) -> Vec<([f64; 2], [f64; 2])> {
         let o = &self.options;
+        let shadow = 3.0 * o.sigma;
         let mut rays = Vec::new();
         for n in &self.nodes[range] {
             let laser = n.pose.compose(&o.laser);
+            let usable = self.usable(&n.scan);
+            let no_return = f64::from(n.scan.range_max).min(o.max_range) * (1.0 - 2.0 * o.range_margin);
             for (i, &r) in n.scan.ranges.iter().enumerate().step_by(2) {
-                let rr = f64::from(r);
-                let length = if n.scan.is_valid(r) && rr < f64::from(n.scan.range_max) - 1e-3 {
-                    rr.min(o.max_range)
+                // Free space up to a used reading; one not used says nothing (it would mark a
+                // wall's cells seen with no point on them); no return, free well short of the limit.
+                let length = if usable[i] {
+                    f64::from(r)
+                } else if n.scan.is_valid(r) {
+                    continue;
                 } else if r >= n.scan.range_max || r == 0.0 {
-                    f64::from(n.scan.range_max).min(o.max_range).min(8.0)
+                    no_return.min(8.0)
                 } else {
                     continue;
                 };
@@ -181,19 +221,118 @@ impl Mapper {
                 let end = laser.compose(&Pose2::new(length * a.cos(), length * a.sin(), 0.0));
                 rays.push(([laser.x, laser.y], [end.x, end.y]));
             }
+            // The walls between the beams' ends were seen too, and so, as far as the field
+            // reaches, is the space just behind them: a point that lands there went through a
+            // wall and is scored as such (were it unknown, only the points short of a wall
+            // would count, and each would pull the scan onto the wall: forwards, approaching
+            // one). Behind a wall, not past its end: the shadow falls along the wall's normal.
+            let (s, c) = n.pose.theta.sin_cos();
+            let world = |p: [f64; 2]| [n.pose.x + c * p[0] - s * p[1], n.pose.y + s * p[0] + c * p[1]];
+            let half = o.resolution / 2.0;
+            for (a, b) in self.wall_segments(&n.scan) {
+                let (a, b) = (world(a), world(b));
+                rays.push((a, b));
+                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+                let length = dx.hypot(dy);
+                // Away from the laser: along the normal, or the beam for a lone reading.
+                let (mut nx, mut ny) = if length > 1e-9 {
+                    (-dy / length, dx / length)
+                } else {
+                    let (bx, by) = (a[0] - laser.x, a[1] - laser.y);
+                    let r = bx.hypot(by).max(1e-9);
+                    (bx / r, by / r)
+                };
+                if nx * (a[0] - laser.x) + ny * (a[1] - laser.y) < 0.0 {
+                    (nx, ny) = (-nx, -ny);
+                }
+                let steps = (length / half).ceil() as usize;
+                for i in 0..=steps {
+                    let t = if steps == 0 { 0.0 } else { i as f64 / steps as f64 };
+                    let p = [a[0] + t * dx, a[1] + t * dy];
+                    rays.push((p, [p[0] + nx * shadow, p[1] + ny * shadow]));
+                }
+            }
         }
         rays
     }
 
+    /// The walls of scans `range` in the world, for a likelihood field: each scan's
+    /// [`wall_segments`](Self::wall_segments) sampled every half cell, one point (their mean)
+    /// per half cell. A wall seen far away or at a grazing angle is a row of dots 10–30 cm
+    /// apart; a field of dots dips between them, and those dips pull a scan along the wall
+    /// (along a corridor, always back towards where the map is dense: the map shrinks).
     fn world_points(&self, range: std::ops::Range<usize>) -> Vec<[f64; 2]> {
-        let mut pts = Vec::new();
+        let half = self.options.resolution / 2.0;
+        let mut keyed: Vec<((i64, i64), [f64; 2])> = Vec::new();
+        let mut put =
+            |p: [f64; 2]| keyed.push((((p[0] / half).floor() as i64, (p[1] / half).floor() as i64), p));
         for n in &self.nodes[range] {
             let (s, c) = n.pose.theta.sin_cos();
-            pts.extend(
-                n.points.iter().map(|p| [n.pose.x + c * p[0] - s * p[1], n.pose.y + s * p[0] + c * p[1]]),
-            );
+            let world = |p: [f64; 2]| [n.pose.x + c * p[0] - s * p[1], n.pose.y + s * p[0] + c * p[1]];
+            for (a, b) in self.wall_segments(&n.scan) {
+                let (a, b) = (world(a), world(b));
+                let steps = ((b[0] - a[0]).hypot(b[1] - a[1]) / half).ceil().max(1.0) as usize;
+                for i in 0..steps {
+                    let t = i as f64 / steps as f64;
+                    put([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+                }
+                put(b);
+            }
         }
-        pts
+        keyed.sort_by_key(|(k, _)| *k);
+        let mut out = Vec::new();
+        let mut i = 0;
+        while i < keyed.len() {
+            let key = keyed[i].0;
+            let (mut sx, mut sy, mut count) = (0.0, 0.0, 0.0);
+            while i < keyed.len() && keyed[i].0 == key {
+                sx += keyed[i].1[0];
+                sy += keyed[i].1[1];
+                count += 1.0;
+                i += 1;
+            }
+            out.push([sx / count, sy / count]);
+        }
+        out
+    }
+
+    /// A scan's usable readings as wall segments in the robot frame: consecutive readings less
+    /// than [`MapperOptions::wall_gap`] apart are joined (the surface between them was seen,
+    /// the beams merely missed it); a reading with no such neighbour is a segment of length
+    /// zero.
+    fn wall_segments(&self, scan: &LaserScan) -> Vec<([f64; 2], [f64; 2])> {
+        let o = &self.options;
+        let usable = self.usable(scan);
+        let mut out = Vec::new();
+        let mut prev: Option<(usize, [f64; 2])> = None;
+        let mut joined = false;
+        for (i, &r) in scan.ranges.iter().enumerate() {
+            let rr = f64::from(r);
+            if !usable[i] {
+                continue;
+            }
+            let a = scan.angle(i);
+            let q = o.laser.compose(&Pose2::new(rr * a.cos(), rr * a.sin(), 0.0));
+            let p = [q.x, q.y];
+            match prev {
+                Some((j, pp)) if j + 1 == i && (p[0] - pp[0]).hypot(p[1] - pp[1]) < o.wall_gap => {
+                    out.push((pp, p));
+                    joined = true;
+                }
+                Some((_, pp)) => {
+                    if !joined {
+                        out.push((pp, pp));
+                    }
+                    joined = false;
+                }
+                None => {}
+            }
+            prev = Some((i, p));
+        }
+        if let (Some((_, pp)), false) = (prev, joined) {
+            out.push((pp, pp));
+        }
+        out
     }
 
     /// Adds a scan taken at `time` with the odometry pose `odom`.
@@ -215,37 +354,26 @@ impl Mapper {
         let mut info = [25.0, 25.0, 100.0]; // odometry-only: a few decimetres, a few degrees
         if points.len() >= 10 && local.len() >= 20 {
             let window = o.window.widened(&delta);
-            let field = LikelihoodField::new(&local, o.resolution, o.sigma, window.linear + 1.0)
+            let field = LikelihoodField::new(&local, o.resolution, o.sigma, window.linear + 3.0 * o.sigma)
                 .with_unknown(&self.world_rays(from..k));
             let coarse = field.max_pooled(4);
             let m = correlative(&field, &coarse, &points, guess, window, 6);
-            let m = refine(&field, &points, m.pose, guess, 15);
+            // The odometry's information over this interval, from its drift: the refinement
+            // weighs the match against it (the field's residuals count about 0.3 on its 0–1
+            // scale, hence the tenth). Where the scan pins a direction the match decides;
+            // along a featureless corridor the odometry does.
+            let dist = delta.x.hypot(delta.y);
+            let st = 0.02 + 0.1 * dist;
+            let sr = 0.005 + 0.1 * delta.theta.abs() + 0.02 * dist;
+            let h_odom = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(
+                1.0 / (st * st),
+                1.0 / (st * st),
+                1.0 / (sr * sr),
+            ));
+            let m = refine(&field, &points, m.pose, guess, h_odom / 10.0, 15);
             if m.score > 0.3 {
-                // Fuse the match with the prediction by their information: the match's from
-                // the field's Hessian (residuals of about 0.3 on the field's 0–1 scale), the
-                // odometry's from its drift over the interval. Where the scan pins a direction
-                // the match decides; along a featureless corridor the odometry does.
-                let h_match = hessian(&field, &points, m.pose) * 10.0;
-                let dist = delta.x.hypot(delta.y);
-                let st = 0.02 + 0.1 * dist;
-                let sr = 0.005 + 0.1 * delta.theta.abs() + 0.02 * dist;
-                let h_odom = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(
-                    1.0 / (st * st),
-                    1.0 / (st * st),
-                    1.0 / (sr * sr),
-                ));
-                let diff = nalgebra::Vector3::new(
-                    guess.x - m.pose.x,
-                    guess.y - m.pose.y,
-                    rfidbot_msgs::normalize_angle(guess.theta - m.pose.theta),
-                );
-                let total = h_match + h_odom;
-                let step = total.lu().solve(&(h_odom * diff)).unwrap_or_else(nalgebra::Vector3::zeros);
-                pose = Pose2::new(
-                    m.pose.x + step[0],
-                    m.pose.y + step[1],
-                    rfidbot_msgs::normalize_angle(m.pose.theta + step[2]),
-                );
+                pose = m.pose;
+                let total = hessian(&field, &points, m.pose) * 10.0 + h_odom;
                 info = [total[(0, 0)].min(1e5), total[(1, 1)].min(1e5), total[(2, 2)].min(1e6)];
             } else {
                 self.stats.weak_matches += 1;
@@ -304,7 +432,7 @@ impl Mapper {
         let coarse = field.max_pooled(4);
         let points = &self.nodes[k].points;
         let found = correlative(&field, &coarse, points, me, o.loop_window, 8);
-        let m = refine(&field, points, found.pose, found.pose, 20);
+        let m = refine(&field, points, found.pose, found.pose, weak_prior(points.len()), 20);
         // An ambiguous match (poses far apart score nearly as well: a featureless corridor,
         // a row of identical doors) would assert a place it cannot tell: not a closure.
         // ... and so is one whose scan pins one direction far less than the other (the

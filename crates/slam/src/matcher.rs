@@ -217,24 +217,40 @@ pub fn correlative(
     best
 }
 
-/// Gauss–Newton on `Σ (1 − M(T·p))²` from `start`, with a weak pull towards `anchor` (the
-/// odometry's prediction): where the scan cannot tell a direction (along a featureless
-/// corridor), the prediction decides it.
+/// The information a pose prior carries in [`refine`]: a weak pull of about a point's worth
+/// per 10 cm and per 3°, for `points` scan points (enough to decide a direction the scan cannot
+/// tell, too weak to overrule it anywhere else).
+pub fn weak_prior(points: usize) -> nalgebra::Matrix3<f64> {
+    let n = points.max(1) as f64;
+    nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(n / 100.0, n / 100.0, n / 100.0 * 11.0))
+}
+
+/// Gauss–Newton on `Σ (1 − M(T·p))² + dᵀ P d` from `start`, where `d` is the pose's
+/// difference from `anchor` (a prediction) and `P` its information `prior` in the data term's
+/// units. Where the scan cannot tell a direction (along a featureless corridor) the prior
+/// decides it, and a gradient from a few points at the map's edge cannot drag the pose further
+/// than the prediction's uncertainty allows. The result is the start itself unless it lowers
+/// that cost (the data term as the mean over the points on known space).
 pub fn refine(
     field: &LikelihoodField,
     points: &[[f64; 2]],
     start: Pose2,
     anchor: Pose2,
+    prior: nalgebra::Matrix3<f64>,
     iterations: usize,
 ) -> Match {
+    let offset = |pose: Pose2| {
+        nalgebra::Vector3::new(
+            pose.x - anchor.x,
+            pose.y - anchor.y,
+            normalize_angle(pose.theta - anchor.theta),
+        )
+    };
     let mut pose = start;
-    let n = points.len().max(1) as f64;
-    // The pull towards the search's answer: about a point's worth per 10 cm and per 3°.
-    let prior = [n / 100.0 * 100.0 / 100.0 * 1.0, n / 100.0, n / 100.0 * 11.0];
     for _ in 0..iterations {
         let (s, c) = pose.theta.sin_cos();
-        let mut h = nalgebra::Matrix3::<f64>::zeros();
-        let mut g = nalgebra::Vector3::<f64>::zeros();
+        let mut h = prior;
+        let mut g = prior * offset(pose);
         for p in points {
             let wx = pose.x + c * p[0] - s * p[1];
             let wy = pose.y + s * p[0] + c * p[1];
@@ -246,20 +262,26 @@ pub fn refine(
             h += j * j.transpose();
             g += j * r;
         }
-        let d = [pose.x - anchor.x, pose.y - anchor.y, normalize_angle(pose.theta - anchor.theta)];
-        for i in 0..3 {
-            h[(i, i)] += prior[i];
-            g[i] += prior[i] * d[i];
-        }
         let Some(step) = h.lu().solve(&(-g)) else { break };
         pose = Pose2::new(pose.x + step[0], pose.y + step[1], normalize_angle(pose.theta + step[2]));
         if step.norm() < 1e-5 {
             break;
         }
     }
-    let refined = Match { pose, score: score(field, points, pose), spread: 0.0 };
-    let original = Match { pose: start, score: score(field, points, start), spread: 0.0 };
-    if refined.score >= original.score { refined } else { original }
+    let cost = |pose: Pose2| {
+        let (mut sum, mut n) = (0.0, 0usize);
+        for q in transform(points, pose) {
+            if let Some((v, _, _)) = field.sample_known(q[0], q[1]) {
+                sum += (1.0 - v).powi(2);
+                n += 1;
+            }
+        }
+        let data = if n == 0 { points.len() as f64 } else { sum / n as f64 * points.len() as f64 };
+        let d = offset(pose);
+        data + d.dot(&(prior * d))
+    };
+    let best = if cost(pose) <= cost(start) { pose } else { start };
+    Match { pose: best, score: score(field, points, best), spread: 0.0 }
 }
 
 /// The data term's Gauss–Newton Hessian `JᵀJ` at `pose` (x, y, θ): how sharply the field pins
@@ -337,7 +359,7 @@ mod tests {
         let guess = Pose2::new(0.0, 0.0, 0.0);
         let m = correlative(&field, &coarse, &scan, guess, Window { linear: 0.6, angular: 0.3 }, 8);
         assert!((m.pose.x - 0.3).abs() < 0.06 && (m.pose.y + 0.2).abs() < 0.06, "{m:?}");
-        let m = refine(&field, &scan, m.pose, m.pose, 20);
+        let m = refine(&field, &scan, m.pose, m.pose, weak_prior(scan.len()), 20);
         assert!(
             (m.pose.x - 0.3).abs() < 0.02
                 && (m.pose.y + 0.2).abs() < 0.02

@@ -30,10 +30,12 @@ fn lap_of_seed_test3() -> Vec<Record> {
 
 /// Maps every other scan (5 Hz); returns the mapper, the truth and the odometry at each.
 fn map(records: &[Record]) -> (Mapper, Vec<Stamped>, Vec<Stamped>) {
-    map_with(records, MapperOptions { laser: Pose2::new(0.13, 0.0, 0.0), ..MapperOptions::default() })
+    map_with(records, 2, false)
 }
 
-fn map_with(records: &[Record], options: MapperOptions) -> (Mapper, Vec<Stamped>, Vec<Stamped>) {
+/// Maps every `every`-th scan, with the odometry or (`perfect`) the true pose as odometry.
+fn map_with(records: &[Record], every: usize, perfect: bool) -> (Mapper, Vec<Stamped>, Vec<Stamped>) {
+    let options = MapperOptions { laser: Pose2::new(0.13, 0.0, 0.0), ..MapperOptions::default() };
     let mut odom = Pose2::default();
     let mut truth_now = Pose2::default();
     let mut mapper = Mapper::new(options);
@@ -45,8 +47,8 @@ fn map_with(records: &[Record], options: MapperOptions) -> (Mapper, Vec<Stamped>
             Message::Pose(p) if r.topic == topics::GROUND_TRUTH_POSE => truth_now = p.pose,
             Message::Scan(s) => {
                 n += 1;
-                if n % 2 == 0 {
-                    mapper.add(r.time, odom, s);
+                if n % every == 0 {
+                    mapper.add(r.time, if perfect { truth_now } else { odom }, s);
                     let t = r.time.as_secs_f64();
                     truth.push((t, truth_now.x, truth_now.y, truth_now.theta));
                     odo.push((t, odom.x, odom.y, odom.theta));
@@ -78,29 +80,35 @@ fn a_lap_of_seed_test3_is_mapped_deterministically() {
     );
     assert_eq!(slam.matched, mapper.nodes().len());
     assert!(slam.rmse < dead.rmse, "SLAM ({:.3} m) must beat the odometry ({:.3} m)", slam.rmse, dead.rmse);
-    if std::env::var("SLAM_DEBUG").is_ok() {
-        let (m2, _, _) = map_with(
-            &records,
-            MapperOptions { laser: Pose2::new(0.13, 0.0, 0.0), loop_score: 2.0, ..MapperOptions::default() },
-        );
-        let e2: Vec<Stamped> =
-            m2.nodes().iter().map(|n| (n.time.as_secs_f64(), n.pose.x, n.pose.y, n.pose.theta)).collect();
-        println!("no loops: {:?}", absolute_error(&truth, &e2, 0.001));
-        for (i, (n, t)) in m2.nodes().iter().zip(&truth).enumerate().step_by(25) {
-            println!(
-                "{i} est ({:.2},{:.2},{:.1}) truth ({:.2},{:.2},{:.1})",
-                n.pose.x,
-                n.pose.y,
-                n.pose.theta.to_degrees(),
-                t.1,
-                t.2,
-                t.3.to_degrees()
-            );
-        }
-    }
     // Deterministic: the same log, the same poses, bit for bit.
     let (again, _, _) = map(&records);
     let a: Vec<Pose2> = mapper.nodes().iter().map(|n| n.pose).collect();
     let b: Vec<Pose2> = again.nodes().iter().map(|n| n.pose).collect();
     assert_eq!(a, b);
+}
+
+/// Given perfect odometry, matching scans along corridors must keep the distance driven: a
+/// matcher drawn towards where its map is densest, ends, or is seen from farthest (a wall
+/// first seen at the laser's 5.6 m limit looks nearer than it is) shrinks or stretches every
+/// corridor a little with each scan. Before those were found the map ran 0.23 m short after
+/// 15 m (and 4 % short along each corridor of a lap).
+#[test]
+fn perfect_odometry_stays_perfect_along_corridors() {
+    let records = lap_of_seed_test3();
+    let start = records[0].time.as_secs_f64();
+    let first: Vec<Record> =
+        records.into_iter().take_while(|r| r.time.as_secs_f64() - start < 60.0).collect();
+    let (mapper, truth, _) = map_with(&first, 1, true);
+    let worst = mapper
+        .nodes()
+        .iter()
+        .zip(&truth)
+        .map(|(n, t)| (n.pose.x - t.1).hypot(n.pose.y - t.2))
+        .fold(0.0, f64::max);
+    let last = mapper.nodes().last().unwrap();
+    println!(
+        "perfect odometry, 60 s of corridors: worst position error {worst:.3} m, at the end {:?}",
+        last.pose
+    );
+    assert!(worst < 0.08, "the matcher moved a perfectly predicted scan by {worst:.3} m");
 }
