@@ -184,7 +184,8 @@ impl LikelihoodField {
             origin_x: g.origin_x,
             origin_y: g.origin_y,
         };
-        LikelihoodField { geometry, values, unknown: self.unknown, k: self.k, reach: self.reach }
+        // Unknown counts as nothing in the coarse sums, off the grid too.
+        LikelihoodField { geometry, values, unknown: 0.0, k: self.k, reach: self.reach }
     }
 }
 

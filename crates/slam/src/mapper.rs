@@ -22,8 +22,13 @@ pub struct MapperOptions {
     pub range_margin: f64,
     /// Readings closer than this are not used (the robot itself), metres.
     pub min_range: f64,
-    /// Scans in the local map a new scan is matched against.
+    /// Scans in the local map a new scan is matched against: the latest key scans.
     pub local_scans: usize,
+    /// A scan is a key scan (it joins the local map) when the robot has moved this far
+    /// (metres) or turned this much (radians) since the last one: a motion filter, so that a
+    /// dense log (10 scans a second) matches against a map spanning metres, not centimetres,
+    /// and the map is rebuilt only when it changes.
+    pub key_motion: Window,
     /// Local search window around the odometry prediction when the robot stood still; it
     /// widens with the interval's motion (odometry errs in proportion to it).
     pub window: Window,
@@ -65,6 +70,7 @@ impl Default for MapperOptions {
             range_margin: 0.03,
             min_range: 0.1,
             local_scans: 15,
+            key_motion: Window { linear: 0.1, angular: 0.05 },
             window: Window { linear: 0.3, angular: 0.2 },
             sigma: 0.07,
             loop_radius: 4.0,
@@ -123,6 +129,23 @@ pub struct Mapper {
     since_loop: usize,
     /// Travel at the last loop-closure search, metres.
     last_search_travel: f64,
+    /// The key scans, in order.
+    keys: Vec<usize>,
+    /// Bumped whenever the graph is optimised (every pose may have moved).
+    generation: u64,
+    /// The local map's fields, while neither its scans nor their poses changed.
+    local: Option<LocalMap>,
+}
+
+/// The fields of the local map, and what they were built from.
+#[derive(Clone, Debug)]
+struct LocalMap {
+    keys: usize,
+    generation: u64,
+    /// Enough points to match against.
+    usable: bool,
+    fine: LikelihoodField,
+    coarse: LikelihoodField,
 }
 
 impl Mapper {
@@ -195,13 +218,13 @@ impl Mapper {
             .collect()
     }
 
-    /// The beams of scans `range` in the world: (laser position, end or the end of the usable
+    /// The beams of scans `nodes` in the world: (laser position, end or the end of the usable
     /// range), for the field's known space.
-    fn world_rays(&self, range: std::ops::Range<usize>) -> Vec<([f64; 2], [f64; 2])> {
+    fn world_rays(&self, nodes: &[usize]) -> Vec<([f64; 2], [f64; 2])> {
         let o = &self.options;
         let shadow = 3.0 * o.sigma;
         let mut rays = Vec::new();
-        for n in &self.nodes[range] {
+        for n in nodes.iter().map(|&i| &self.nodes[i]) {
             let laser = n.pose.compose(&o.laser);
             let usable = self.usable(&n.scan);
             let no_return = f64::from(n.scan.range_max).min(o.max_range) * (1.0 - 2.0 * o.range_margin);
@@ -256,17 +279,17 @@ impl Mapper {
         rays
     }
 
-    /// The walls of scans `range` in the world, for a likelihood field: each scan's
+    /// The walls of scans `nodes` in the world, for a likelihood field: each scan's
     /// [`wall_segments`](Self::wall_segments) sampled every half cell, one point (their mean)
     /// per half cell. A wall seen far away or at a grazing angle is a row of dots 10–30 cm
     /// apart; a field of dots dips between them, and those dips pull a scan along the wall
     /// (along a corridor, always back towards where the map is dense: the map shrinks).
-    fn world_points(&self, range: std::ops::Range<usize>) -> Vec<[f64; 2]> {
+    fn world_points(&self, nodes: &[usize]) -> Vec<[f64; 2]> {
         let half = self.options.resolution / 2.0;
         let mut keyed: Vec<((i64, i64), [f64; 2])> = Vec::new();
         let mut put =
             |p: [f64; 2]| keyed.push((((p[0] / half).floor() as i64, (p[1] / half).floor() as i64), p));
-        for n in &self.nodes[range] {
+        for n in nodes.iter().map(|&i| &self.nodes[i]) {
             let (s, c) = n.pose.theta.sin_cos();
             let world = |p: [f64; 2]| [n.pose.x + c * p[0] - s * p[1], n.pose.y + s * p[0] + c * p[1]];
             for (a, b) in self.wall_segments(&n.scan) {
@@ -335,12 +358,34 @@ impl Mapper {
         out
     }
 
+    /// Builds the local map's fields unless they are current; false when the map is too
+    /// small to match against.
+    fn local_map(&mut self) -> bool {
+        let o = &self.options;
+        let current = |m: &LocalMap| m.keys == self.keys.len() && m.generation == self.generation;
+        if !self.local.as_ref().is_some_and(current) {
+            let from = self.keys.len().saturating_sub(o.local_scans);
+            let keys = &self.keys[from..];
+            let points = self.world_points(keys);
+            // Margin for the search window; points past it land on unknown space anyway.
+            let margin = o.window.linear + 3.0 * o.sigma;
+            let fine = LikelihoodField::new(&points, o.resolution, o.sigma, margin)
+                .with_unknown(&self.world_rays(keys));
+            let coarse = fine.max_pooled(4);
+            let usable = points.len() >= 20;
+            self.local =
+                Some(LocalMap { keys: self.keys.len(), generation: self.generation, usable, fine, coarse });
+        }
+        self.local.as_ref().is_some_and(|m| m.usable)
+    }
+
     /// Adds a scan taken at `time` with the odometry pose `odom`.
     pub fn add(&mut self, time: Time, odom: Pose2, scan: &LaserScan) {
         let points = self.scan_points(scan);
         self.stats.scans += 1;
         let Some(prev) = self.nodes.last() else {
             self.nodes.push(Node { time, pose: odom, odom, points, scan: scan.clone(), travel: 0.0 });
+            self.keys.push(0);
             return;
         };
         // The prediction: the previous pose moved by this interval's odometry.
@@ -348,16 +393,13 @@ impl Mapper {
         let guess = prev.pose.compose(&delta);
         let o = self.options.clone();
         let k = self.nodes.len();
-        let from = k.saturating_sub(o.local_scans);
-        let local = self.world_points(from..k);
         let mut pose = guess;
         let mut info = [25.0, 25.0, 100.0]; // odometry-only: a few decimetres, a few degrees
-        if points.len() >= 10 && local.len() >= 20 {
+        if points.len() >= 10 && self.local_map() {
             let window = o.window.widened(&delta);
-            let field = LikelihoodField::new(&local, o.resolution, o.sigma, window.linear + 3.0 * o.sigma)
-                .with_unknown(&self.world_rays(from..k));
-            let coarse = field.max_pooled(4);
-            let m = correlative(&field, &coarse, &points, guess, window, 6);
+            let local = self.local.as_ref().expect("just built");
+            let (field, coarse) = (&local.fine, &local.coarse);
+            let m = correlative(field, coarse, &points, guess, window, 6);
             // The odometry's information over this interval, from its drift: the refinement
             // weighs the match against it (the field's residuals count about 0.3 on its 0–1
             // scale, hence the tenth). Where the scan pins a direction the match decides;
@@ -370,10 +412,10 @@ impl Mapper {
                 1.0 / (st * st),
                 1.0 / (sr * sr),
             ));
-            let m = refine(&field, &points, m.pose, guess, h_odom / 10.0, 15);
+            let m = refine(field, &points, m.pose, guess, h_odom / 10.0, 15);
             if m.score > 0.3 {
                 pose = m.pose;
-                let total = hessian(&field, &points, m.pose) * 10.0 + h_odom;
+                let total = hessian(field, &points, m.pose) * 10.0 + h_odom;
                 info = [total[(0, 0)].min(1e5), total[(1, 1)].min(1e5), total[(2, 2)].min(1e6)];
             } else {
                 self.stats.weak_matches += 1;
@@ -391,6 +433,11 @@ impl Mapper {
         });
         let travel = self.nodes[k - 1].travel + delta.x.hypot(delta.y) + 0.2 * delta.theta.abs();
         self.nodes.push(Node { time, pose, odom, points, scan: scan.clone(), travel });
+        let last_key = self.nodes[*self.keys.last().expect("the first scan is a key")].odom;
+        let moved = last_key.between(&odom);
+        if moved.x.hypot(moved.y) >= o.key_motion.linear || moved.theta.abs() >= o.key_motion.angular {
+            self.keys.push(k);
+        }
         self.since_loop += 1;
         self.try_loop_closure();
     }
@@ -418,17 +465,20 @@ impl Mapper {
             .filter(|(_, d)| *d < o.loop_radius)
             .min_by(|a, b| a.1.total_cmp(&b.1));
         let Some((j, _)) = candidate else { return };
-        let lo = j.saturating_sub(o.loop_map_scans);
-        let hi = (j + o.loop_map_scans + 1).min(k - o.loop_min_gap / 2);
+        // Its map: the key scans about it, none of the last few metres.
+        let at = self.keys.partition_point(|&i| i < j);
+        let lo = at.saturating_sub(o.loop_map_scans);
+        let hi = (at + o.loop_map_scans + 1).min(self.keys.partition_point(|&i| i < k - o.loop_min_gap / 2));
         if hi <= lo {
             return;
         }
-        let map = self.world_points(lo..hi);
+        let keys = &self.keys[lo..hi];
+        let map = self.world_points(keys);
         if map.len() < 50 {
             return;
         }
         let field = LikelihoodField::new(&map, o.resolution, o.sigma, o.loop_window.linear + 1.0)
-            .with_unknown(&self.world_rays(lo..hi));
+            .with_unknown(&self.world_rays(keys));
         let coarse = field.max_pooled(4);
         let points = &self.nodes[k].points;
         let found = correlative(&field, &coarse, points, me, o.loop_window, 8);
@@ -462,6 +512,7 @@ impl Mapper {
         let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
         optimize(&mut poses, &self.edges, 3, 3.0);
         self.stats.optimizations += 1;
+        self.generation += 1;
         for (n, p) in self.nodes.iter_mut().zip(poses) {
             n.pose = p;
         }
@@ -472,6 +523,7 @@ impl Mapper {
         let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
         optimize(&mut poses, &self.edges, 20, 3.0);
         self.stats.optimizations += 1;
+        self.generation += 1;
         for (n, p) in self.nodes.iter_mut().zip(poses) {
             n.pose = p;
         }
