@@ -498,6 +498,10 @@ fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
     let out_dir = dir.path().join("map");
     let (out, _) = ok(&["map", &log, "-o", out_dir.to_str().unwrap(), "-q", "--timings"]);
     assert!(out.contains("mapped 601 scans"), "{out}");
+    // The hallway's walls never measure how far the robot went: the distance scale was
+    // learnt from nothing and stays nominal.
+    assert!(out.contains("odometry as measured by the scans: distance ×1.0000"), "{out}");
+    assert!(out.contains("(0 m and "), "{out}");
     // One timing row per scan, the graph growing by a node each.
     let timings = std::fs::read_to_string(out_dir.join("timings.csv")).unwrap();
     let rows: Vec<Vec<f64>> =
@@ -512,7 +516,10 @@ fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
     assert_eq!(std::fs::read_to_string(&tum).unwrap().lines().filter(|l| !l.starts_with('#')).count(), 601);
     let (truth, _) = ok(&["eval", "truth", &log, tum.to_str().unwrap()]);
     let rmse: f64 = truth.split("ATE RMSE ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
-    assert!(rmse < 0.3, "{truth}");
+    assert!(rmse < 0.06, "{truth}");
+    let plain = dir.path().join("plain");
+    let (out, _) = ok(&["map", &log, "-o", plain.to_str().unwrap(), "-q", "--no-odometry-calibration"]);
+    assert!(!out.contains("odometry as measured"), "{out}");
     let q = dir.path().join("q.pgm");
     let (qout, _) = ok(&["quantize", out_dir.join("map.pgm").to_str().unwrap(), "-o", q.to_str().unwrap()]);
     assert!(qout.contains("background 205"), "{qout}");

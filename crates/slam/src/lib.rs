@@ -15,6 +15,7 @@
 //! [`occupancy`] renders the final map; [`quantize`] is the 2009 report's AutoQuantize;
 //! [`eval`] scores trajectories (Kümmerle et al. 2009 relations; ATE against ground truth).
 
+pub mod calibration;
 pub mod distance;
 pub mod eval;
 pub mod graph;

@@ -2,6 +2,7 @@
 
 use rfidbot_msgs::{LaserScan, Pose2, Time};
 
+use crate::calibration::OdometryCalibration;
 use crate::graph::{Edge, optimize};
 use crate::likelihood::LikelihoodField;
 use crate::matcher::{Window, correlative, hessian, refine, weak_prior};
@@ -29,6 +30,9 @@ pub struct MapperOptions {
     /// dense log (10 scans a second) matches against a map spanning metres, not centimetres,
     /// and the map is rebuilt only when it changes.
     pub key_motion: Window,
+    /// Learn the odometry's scale, turn scale and turn per metre where the scans measure the
+    /// motion ([`crate::calibration`]), and predict with the corrected odometry.
+    pub calibrate_odometry: bool,
     /// Local search window around the odometry prediction when the robot stood still; it
     /// widens with the interval's motion (odometry errs in proportion to it).
     pub window: Window,
@@ -71,6 +75,7 @@ impl Default for MapperOptions {
             min_range: 0.1,
             local_scans: 15,
             key_motion: Window { linear: 0.1, angular: 0.05 },
+            calibrate_odometry: true,
             window: Window { linear: 0.3, angular: 0.2 },
             sigma: 0.07,
             loop_radius: 4.0,
@@ -135,6 +140,8 @@ pub struct Mapper {
     generation: u64,
     /// The local map's fields, while neither its scans nor their poses changed.
     local: Option<LocalMap>,
+    /// What the odometry's errors have been found to be.
+    calibration: OdometryCalibration,
 }
 
 /// The fields of the local map, and what they were built from.
@@ -167,6 +174,11 @@ impl Mapper {
     /// The counters.
     pub fn stats(&self) -> &MapperStats {
         &self.stats
+    }
+
+    /// What the odometry's systematic errors have been found to be.
+    pub fn calibration(&self) -> &OdometryCalibration {
+        &self.calibration
     }
 
     /// The options.
@@ -390,11 +402,14 @@ impl Mapper {
         };
         // The prediction: the previous pose moved by this interval's odometry.
         let delta = prev.odom.between(&odom);
-        let guess = prev.pose.compose(&delta);
+        let predicted =
+            if self.options.calibrate_odometry { self.calibration.correct(&delta) } else { delta };
+        let guess = prev.pose.compose(&predicted);
         let o = self.options.clone();
         let k = self.nodes.len();
         let mut pose = guess;
         let mut info = [25.0, 25.0, 100.0]; // odometry-only: a few decimetres, a few degrees
+        let mut pinned = (false, false);
         if points.len() >= 10 && self.local_map() {
             let window = o.window.widened(&delta);
             let local = self.local.as_ref().expect("just built");
@@ -415,8 +430,19 @@ impl Mapper {
             let m = refine(field, &points, m.pose, guess, h_odom / 10.0, 15);
             if m.score > 0.3 {
                 pose = m.pose;
-                let total = hessian(field, &points, m.pose) * 10.0 + h_odom;
+                let h_match = hessian(field, &points, m.pose) * 10.0;
+                let total = h_match + h_odom;
                 info = [total[(0, 0)].min(1e5), total[(1, 1)].min(1e5), total[(2, 2)].min(1e6)];
+                // Did the scan measure this motion, several times better than the odometry
+                // could (its distance along the way the robot went; its turn)?
+                // (The direction of motion in the world, where the Hessian is.)
+                let (s, c) = self.nodes[k - 1].pose.theta.sin_cos();
+                let (ux, uy) = if dist > 1e-6 { (delta.x / dist, delta.y / dist) } else { (0.0, 0.0) };
+                let u = nalgebra::Vector3::new(c * ux - s * uy, s * ux + c * uy, 0.0);
+                pinned = (
+                    dist > 1e-6 && u.dot(&(h_match * u)) >= 4.0 * h_odom[(0, 0)],
+                    h_match[(2, 2)] >= 4.0 * h_odom[(2, 2)],
+                );
             } else {
                 self.stats.weak_matches += 1;
             }
@@ -424,6 +450,7 @@ impl Mapper {
             self.stats.weak_matches += 1;
         }
         let prev_pose = self.nodes[k - 1].pose;
+        self.calibration.observe(&delta, &prev_pose.between(&pose), pinned.0, pinned.1);
         self.edges.push(Edge {
             from: k - 1,
             to: k,

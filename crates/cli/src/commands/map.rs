@@ -43,6 +43,11 @@ pub struct MapArgs {
     /// Score (0–1) a loop closure's match needs
     #[arg(long, default_value_t = 0.55)]
     loop_score: f64,
+    /// Trust the odometry as it is: do not learn its distance scale, turn scale and drift
+    /// from the stretches where the scans measure the motion (learnt, they correct the
+    /// prediction where the scans cannot: featureless or glass-walled corridors)
+    #[arg(long)]
+    no_odometry_calibration: bool,
     /// Also write DIR/timings.csv: the wall time each scan took, with the graph's size then
     /// (the curve of time per scan as the graph grows)
     #[arg(long)]
@@ -116,6 +121,7 @@ impl MapArgs {
             max_range: self.max_range,
             local_scans: self.local_scans.max(1),
             loop_score: self.loop_score,
+            calibrate_odometry: !self.no_odometry_calibration,
             ..MapperOptions::default()
         };
         let mut mapper = Mapper::new(options);
@@ -174,6 +180,18 @@ impl MapArgs {
             map.geometry.width,
             map.geometry.height
         );
+        if mapper.options().calibrate_odometry {
+            let c = mapper.calibration();
+            let (turn, drift) = c.turn();
+            println!(
+                "odometry as measured by the scans: distance ×{:.4}, turns ×{:.4}, {:+.2}°/m of drift ({:.0} m and {:.0}° of segments)",
+                c.scale(),
+                turn,
+                drift.to_degrees(),
+                c.metres_learnt(),
+                c.radians_learnt().to_degrees()
+            );
+        }
         println!("wrote map.pgm, map.yaml, map.png and trajectory.tum to {}", self.output.display());
         Ok(())
     }
