@@ -40,8 +40,10 @@ impl Default for Prior {
 /// A segment being gathered: the odometry's and the measured motion summed.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Segment {
+    /// The odometry's translation along the measured one.
     odom_metres: f64,
     odom_radians: f64,
+    /// The measured path length.
     measured_metres: f64,
     measured_radians: f64,
 }
@@ -50,15 +52,15 @@ struct Segment {
 #[derive(Clone, Debug, PartialEq)]
 pub struct OdometryCalibration {
     prior: Prior,
-    /// Σ measured and Σ odometry distance over the translation segments.
+    /// Σ measured distance and Σ odometry distance along it over the translation segments.
     measured_metres: f64,
     odom_metres: f64,
     /// Over the turning segments: Σ odometry turn and Σ measured turn, both the way the
-    /// measured turn went, and their travel signed the same way.
+    /// measured turn went, and their measured travel signed the same way.
     turned: f64,
     turned_measured: f64,
     turned_metres_signed: f64,
-    /// Over the straight segments: Σ travel, and Σ (measured − scaled odometry turn).
+    /// Over the straight segments: Σ measured travel, and Σ (measured − scaled odometry turn).
     straight_metres: f64,
     straight_excess: f64,
     translation: Segment,
@@ -88,9 +90,9 @@ impl OdometryCalibration {
         }
     }
 
-    /// Odometry distance the distance scale was learnt from, metres.
+    /// Distance the distance scale was learnt from, metres.
     pub fn metres_learnt(&self) -> f64 {
-        self.odom_metres
+        self.measured_metres
     }
 
     /// Odometry turning the turn scale was learnt from, radians.
@@ -120,7 +122,7 @@ impl OdometryCalibration {
     pub fn correct(&self, delta: &Pose2) -> Pose2 {
         let s = self.scale();
         let (turn_scale, per_metre) = self.turn();
-        let metres = delta.x.hypot(delta.y);
+        let metres = s * delta.x.hypot(delta.y);
         Pose2::new(delta.x * s, delta.y * s, turn_scale * delta.theta + per_metre * metres)
     }
 
@@ -128,18 +130,23 @@ impl OdometryCalibration {
     /// frame of its start), and whether the measurement pinned the distance driven and the
     /// turn. An interval the scans did not pin ends the segment under way unused.
     pub fn observe(&mut self, odom: &Pose2, measured: &Pose2, distance_pinned: bool, turn_pinned: bool) {
-        let metres = odom.x.hypot(odom.y);
-        // The measured distance along the odometry's direction of motion.
-        let along = if metres > 1e-9 { (measured.x * odom.x + measured.y * odom.y) / metres } else { 0.0 };
+        // Everything that picks or weighs a sample is the measured motion's, never the
+        // odometry's: picked by the odometry, the samples whose noise made the motion look
+        // larger would be picked more often (an in-place turn's odometry may also claim a
+        // translation of decimetres in a random direction), and the motion would look
+        // smaller than it is. The odometry's noise then only adds zero-mean noise to sums.
+        let metres = measured.x.hypot(measured.y);
+        let (ux, uy) = if metres > 1e-9 { (measured.x / metres, measured.y / metres) } else { (0.0, 0.0) };
+        let along = odom.x * ux + odom.y * uy;
         let add = |s: &mut Segment| {
-            s.odom_metres += metres;
+            s.odom_metres += along;
             s.odom_radians += odom.theta;
-            s.measured_metres += along;
+            s.measured_metres += metres;
             s.measured_radians += measured.theta;
         };
         if distance_pinned {
             add(&mut self.translation);
-            if self.translation.odom_metres >= SEGMENT_METRES {
+            if self.translation.measured_metres >= SEGMENT_METRES {
                 self.measured_metres += self.translation.measured_metres;
                 self.odom_metres += self.translation.odom_metres;
                 self.translation = Segment::default();
@@ -150,18 +157,15 @@ impl OdometryCalibration {
         if turn_pinned {
             add(&mut self.rotation);
             let r = self.rotation;
-            if r.odom_radians.abs() >= SEGMENT_RADIANS || r.odom_metres >= SEGMENT_METRES {
-                // Told turning from straight, and which way, by the measured turn: chosen by
-                // the odometry's, the samples whose noise made the turn look larger would be
-                // picked more often, and the turns would look smaller than they are.
+            if r.measured_radians.abs() >= SEGMENT_RADIANS || r.measured_metres >= SEGMENT_METRES {
                 if r.measured_radians.abs() >= STRAIGHT_RADIANS {
                     let sign = r.measured_radians.signum();
                     self.turned += sign * r.odom_radians;
                     self.turned_measured += r.measured_radians.abs();
-                    self.turned_metres_signed += sign * r.odom_metres;
+                    self.turned_metres_signed += sign * r.measured_metres;
                 } else {
                     let (scale, _) = self.turn();
-                    self.straight_metres += r.odom_metres;
+                    self.straight_metres += r.measured_metres;
                     self.straight_excess += r.measured_radians - scale * r.odom_radians;
                 }
                 self.rotation = Segment::default();

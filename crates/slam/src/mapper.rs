@@ -33,6 +33,9 @@ pub struct MapperOptions {
     /// Learn the odometry's scale, turn scale and turn per metre where the scans measure the
     /// motion ([`crate::calibration`]), and predict with the corrected odometry.
     pub calibrate_odometry: bool,
+    /// A local match scoring under this (0–1) is searched again over every heading and a
+    /// wider window; when that scores far better, the odometry of the interval is ignored.
+    pub recovery_score: f64,
     /// Local search window around the odometry prediction when the robot stood still; it
     /// widens with the interval's motion (odometry errs in proportion to it).
     pub window: Window,
@@ -76,6 +79,7 @@ impl Default for MapperOptions {
             local_scans: 15,
             key_motion: Window { linear: 0.1, angular: 0.05 },
             calibrate_odometry: true,
+            recovery_score: 0.8,
             window: Window { linear: 0.3, angular: 0.2 },
             sigma: 0.07,
             loop_radius: 4.0,
@@ -103,6 +107,8 @@ pub struct MapperStats {
     pub loops_accepted: usize,
     /// Loop candidates tried and rejected.
     pub loops_rejected: usize,
+    /// Scans whose odometry was given up for a search over every heading.
+    pub recoveries: usize,
     /// Graph optimisations run.
     pub optimizations: usize,
 }
@@ -422,26 +428,50 @@ impl Mapper {
             let dist = delta.x.hypot(delta.y);
             let st = 0.02 + 0.1 * dist;
             let sr = 0.005 + 0.1 * delta.theta.abs() + 0.02 * dist;
-            let h_odom = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(
+            let nominal = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(
                 1.0 / (st * st),
                 1.0 / (st * st),
                 1.0 / (sr * sr),
             ));
-            let m = refine(field, &points, m.pose, guess, h_odom / 10.0, 15);
+            let mut h_odom = nominal;
+            // A poor match may be the odometry's failure, not the scan's (a turn on the spot
+            // it missed, a wheel that slipped): search every heading, and if that fits far
+            // better, the odometry is not to be trusted for this interval.
+            let mut m = m;
+            let mut anchor = guess;
+            let mut recovered = false;
+            if m.score < o.recovery_score {
+                let wide = Window { linear: window.linear.max(0.5), angular: std::f64::consts::PI };
+                let r = correlative(field, coarse, &points, guess, wide, 6);
+                if r.score >= m.score + 0.15 {
+                    // The heading found, the position searched again about the odometry's in
+                    // the usual window (along a corridor the wide search's position is any).
+                    anchor = Pose2::new(guess.x, guess.y, r.pose.theta);
+                    m = correlative(field, coarse, &points, anchor, window, 6);
+                    recovered = true;
+                    self.stats.recoveries += 1;
+                    h_odom[(2, 2)] = weak_prior(points.len())[(2, 2)] * 10.0;
+                }
+            }
+            let m = refine(field, &points, m.pose, anchor, h_odom / 10.0, 15);
             if m.score > 0.3 {
                 pose = m.pose;
                 let h_match = hessian(field, &points, m.pose) * 10.0;
                 let total = h_match + h_odom;
                 info = [total[(0, 0)].min(1e5), total[(1, 1)].min(1e5), total[(2, 2)].min(1e6)];
                 // Did the scan measure this motion, several times better than the odometry
-                // could (its distance along the way the robot went; its turn)?
+                // could (its distance along the way the robot went; its turn)? Not a recovered
+                // interval: its odometry failed, and one slip would outweigh metres of
+                // calibration. (Leaving those out biases the estimate a little where the
+                // odometry is very noisy: the search window, wider for larger odometry turns,
+                // lets more of the overstated turns through than of the understated ones.)
                 // (The direction of motion in the world, where the Hessian is.)
                 let (s, c) = self.nodes[k - 1].pose.theta.sin_cos();
                 let (ux, uy) = if dist > 1e-6 { (delta.x / dist, delta.y / dist) } else { (0.0, 0.0) };
                 let u = nalgebra::Vector3::new(c * ux - s * uy, s * ux + c * uy, 0.0);
                 pinned = (
-                    dist > 1e-6 && u.dot(&(h_match * u)) >= 4.0 * h_odom[(0, 0)],
-                    h_match[(2, 2)] >= 4.0 * h_odom[(2, 2)],
+                    !recovered && dist > 1e-6 && u.dot(&(h_match * u)) >= 4.0 * nominal[(0, 0)],
+                    !recovered && h_match[(2, 2)] >= 4.0 * nominal[(2, 2)],
                 );
             } else {
                 self.stats.weak_matches += 1;

@@ -35,6 +35,17 @@ fn map(records: &[Record]) -> (Mapper, Vec<Stamped>, Vec<Stamped>) {
 
 /// Maps every `every`-th scan, with the odometry or (`perfect`) the true pose as odometry.
 fn map_with(records: &[Record], every: usize, perfect: bool) -> (Mapper, Vec<Stamped>, Vec<Stamped>) {
+    map_odometry(records, every, perfect, |_, p| p)
+}
+
+/// As [`map_with`], the odometry passed through `odometry(time since the start, pose)`.
+fn map_odometry(
+    records: &[Record],
+    every: usize,
+    perfect: bool,
+    odometry: impl Fn(f64, Pose2) -> Pose2,
+) -> (Mapper, Vec<Stamped>, Vec<Stamped>) {
+    let start = records[0].time.as_secs_f64();
     let options = MapperOptions { laser: Pose2::new(0.13, 0.0, 0.0), ..MapperOptions::default() };
     let mut odom = Pose2::default();
     let mut truth_now = Pose2::default();
@@ -43,7 +54,7 @@ fn map_with(records: &[Record], every: usize, perfect: bool) -> (Mapper, Vec<Sta
     let mut n = 0;
     for r in records {
         match &r.message {
-            Message::Odometry(o) => odom = o.pose,
+            Message::Odometry(o) => odom = odometry(r.time.as_secs_f64() - start, o.pose),
             Message::Pose(p) if r.topic == topics::GROUND_TRUTH_POSE => truth_now = p.pose,
             Message::Scan(s) => {
                 n += 1;
@@ -111,4 +122,40 @@ fn perfect_odometry_stays_perfect_along_corridors() {
         last.pose
     );
     assert!(worst < 0.08, "the matcher moved a perfectly predicted scan by {worst:.3} m");
+}
+
+/// An odometry that misses 1.2 rad of turn (a wheel slipping in a turn on the spot):
+/// the match in the usual window fails, the search over every heading finds the turn, and
+/// the map stays right.
+#[test]
+fn an_odometry_that_misses_a_turn_is_recovered() {
+    let records = lap_of_seed_test3();
+    let start = records[0].time.as_secs_f64();
+    let first: Vec<Record> =
+        records.into_iter().take_while(|r| r.time.as_secs_f64() - start < 90.0).collect();
+    // From 20 s on, the odometry turned 1.2 rad more, about where it then was.
+    let at = first
+        .iter()
+        .find_map(|r| match &r.message {
+            Message::Odometry(o) if r.time.as_secs_f64() - start >= 20.0 => {
+                Some(Pose2::new(o.pose.x, o.pose.y, 0.0))
+            }
+            _ => None,
+        })
+        .unwrap();
+    let slip = at.compose(&Pose2::new(0.0, 0.0, 1.2)).compose(&at.inverse());
+    let (mapper, truth, odo) =
+        map_odometry(&first, 2, false, |t, p| if t < 20.0 { p } else { slip.compose(&p) });
+    let est: Vec<Stamped> =
+        mapper.nodes().iter().map(|n| (n.time.as_secs_f64(), n.pose.x, n.pose.y, n.pose.theta)).collect();
+    let slam = absolute_error(&truth, &est, 0.001).unwrap();
+    let dead = absolute_error(&truth, &odo, 0.001).unwrap();
+    println!(
+        "odometry missing a 1.2 rad turn: SLAM ATE {:.3} m, odometry {:.3} m; {:?}",
+        slam.rmse,
+        dead.rmse,
+        mapper.stats()
+    );
+    assert!(mapper.stats().recoveries >= 1, "{:?}", mapper.stats());
+    assert!(slam.rmse < 0.1 && dead.rmse > 0.4, "SLAM {:.3} m, odometry {:.3} m", slam.rmse, dead.rmse);
 }
