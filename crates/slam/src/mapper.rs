@@ -34,8 +34,8 @@ pub struct MapperOptions {
     /// motion ([`crate::calibration`]), and predict with the corrected odometry.
     pub calibrate_odometry: bool,
     /// A local match scoring under this (0–1) is searched again over every heading and a
-    /// wider window; when that scores far better, at least this, and is not about as good
-    /// half-turned, the odometry's heading for the interval is given up.
+    /// wider window; when that scores far better, and at least this, the odometry's heading
+    /// for the interval is given up.
     pub recovery_score: f64,
     /// Local search window around the odometry prediction when the robot stood still; it
     /// widens with the interval's motion (odometry errs in proportion to it).
@@ -78,7 +78,7 @@ impl Default for MapperOptions {
             range_margin: 0.03,
             min_range: 0.1,
             local_scans: 15,
-            key_motion: Window { linear: 0.3, angular: 0.1 },
+            key_motion: Window { linear: 0.1, angular: 0.05 },
             calibrate_odometry: true,
             recovery_score: 0.8,
             window: Window { linear: 0.3, angular: 0.2 },
@@ -445,15 +445,9 @@ impl Mapper {
                 let wide = Window { linear: window.linear.max(0.5), angular: std::f64::consts::PI };
                 let r = correlative(field, coarse, &points, guess, wide, 6);
                 // Taken when it fits well, not merely better (a corridor's glass stretch fits
-                // nothing well; a scan of a few points, anywhere), and not about as well turned
-                // the other way (half-turned, a corridor
-                // looks much the same: then the odometry's heading is the better bet).
-                let unique = || {
-                    let back = Pose2::new(r.pose.x, r.pose.y, r.pose.theta + std::f64::consts::PI);
-                    let half = Window { linear: wide.linear, angular: std::f64::consts::FRAC_PI_2 };
-                    correlative(field, coarse, &points, back, half, 6).score < r.score - 0.1
-                };
-                if r.score >= m.score + 0.15 && r.score >= o.recovery_score && unique() {
+                // nothing well; a scan of a few points, anywhere). Half-turned, a corridor looks
+                // much the same: the search's pull towards the odometry then picks the nearer.
+                if r.score >= m.score + 0.15 && r.score >= o.recovery_score {
                     // The heading found, the position searched again about the odometry's in
                     // the usual window (along a corridor the wide search's position is any).
                     anchor = Pose2::new(guess.x, guess.y, r.pose.theta);
