@@ -3,14 +3,18 @@
 //!
 //! Steps, per scan:
 //! 1. Predict the pose from the previous one and the odometry of that very interval (no
-//!    extrapolation of the previous motion: scans may be seconds and a metre apart).
-//! 2. Match the scan against a likelihood field of the recent scans (the local map): a
-//!    correlative search over a window, coarse then fine ([`matcher`]), then Gauss–Newton on
-//!    the interpolated field.
-//! 3. Add a node to the pose graph ([`graph`]) with the match as its edge to the previous one.
+//!    extrapolation of the previous motion: scans may be seconds and a metre apart), the
+//!    odometry corrected by what [`calibration`] has learnt of its errors.
+//! 2. Match the scan against a likelihood field of the recent key scans (the local map; a
+//!    value the map cannot vouch for is unknown, see [`likelihood`]): a correlative search
+//!    over a window, coarse then fine ([`matcher`]), then Gauss–Newton on the interpolated
+//!    field weighed against the odometry's information. A poor match is searched again over
+//!    every heading, in case the odometry failed.
+//! 3. Add a node to the pose graph ([`graph`]) with the match as its edge to the previous one;
+//!    teach the calibration where the match measured the motion well.
 //! 4. Look for a loop closure: the scan matched against the map of older scans near it, with a
-//!    wider window; a match that scores well adds an edge; the graph is optimised with a
-//!    robust (Cauchy) kernel, so a false closure pulls little.
+//!    wider window; a match that scores well and pins both directions adds an edge; the graph
+//!    is optimised with a robust (Cauchy) kernel, so a false closure pulls little.
 //!
 //! [`occupancy`] renders the final map; [`quantize`] is the 2009 report's AutoQuantize;
 //! [`eval`] scores trajectories (Kümmerle et al. 2009 relations; ATE against ground truth).
