@@ -246,16 +246,17 @@ impl Mapper {
         for n in nodes.iter().map(|&i| &self.nodes[i]) {
             let laser = n.pose.compose(&o.laser);
             let usable = self.usable(&n.scan);
-            let no_return = f64::from(n.scan.range_max).min(o.max_range) * (1.0 - 2.0 * o.range_margin);
+            let nothing_within = f64::from(n.scan.range_max).min(o.max_range) * (1.0 - 2.0 * o.range_margin);
             for (i, &r) in n.scan.ranges.iter().enumerate().step_by(2) {
-                // Free space up to a used reading; one not used says nothing (it would mark a
-                // wall's cells seen with no point on them); no return, free well short of the limit.
+                // Free space up to a used reading, and short of the limit where the sensor said
+                // "nothing within range" (the URG's error code 0). Any other reading says
+                // nothing: one not used would mark a wall's cells seen with no point on them,
+                // and a reading at the maximum (CARMEN's 81.83 m) is only "no return": out of
+                // range, or a dark, shiny or glass surface well within it.
                 let length = if usable[i] {
                     f64::from(r)
-                } else if n.scan.is_valid(r) {
-                    continue;
-                } else if r >= n.scan.range_max || r == 0.0 {
-                    no_return.min(8.0)
+                } else if r == 0.0 {
+                    nothing_within
                 } else {
                     continue;
                 };
