@@ -497,7 +497,9 @@ fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
     let (dir, log) = simulated_hallway("60");
     let out_dir = dir.path().join("map");
     let (out, _) = ok(&["map", &log, "-o", out_dir.to_str().unwrap(), "-q", "--timings"]);
-    assert!(out.contains("mapped 601 scans"), "{out}");
+    assert!(out.contains("mapped 601 scans ("), "{out}");
+    let keys: usize = out.split(" key scans").next().unwrap().rsplit('(').next().unwrap().parse().unwrap();
+    assert!(keys > 100 && keys < 601, "a key scan every 0.1 m of the 20 m driven: {out}");
     // The hallway's walls never measure how far the robot went: the distance scale was
     // learnt from nothing and stays nominal.
     assert!(out.contains("odometry as measured by the scans: distance ×1.0000"), "{out}");

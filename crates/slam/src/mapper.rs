@@ -110,6 +110,8 @@ pub struct MapperStats {
     pub loops_rejected: usize,
     /// Scans whose odometry was given up for a search over every heading.
     pub recoveries: usize,
+    /// Key scans: those that joined the local map.
+    pub key_scans: usize,
     /// Graph optimisations run.
     pub optimizations: usize,
 }
@@ -406,6 +408,7 @@ impl Mapper {
         let Some(prev) = self.nodes.last() else {
             self.nodes.push(Node { time, pose: odom, odom, points, scan: scan.clone(), travel: 0.0 });
             self.keys.push(0);
+            self.stats.key_scans += 1;
             return;
         };
         // The prediction: the previous pose moved by this interval's odometry.
@@ -499,6 +502,7 @@ impl Mapper {
         let moved = last_key.between(&odom);
         if moved.x.hypot(moved.y) >= o.key_motion.linear || moved.theta.abs() >= o.key_motion.angular {
             self.keys.push(k);
+            self.stats.key_scans += 1;
         }
         self.since_loop += 1;
         self.try_loop_closure();
