@@ -53,8 +53,10 @@ pub struct MapperOptions {
     pub loop_window: Window,
     /// A loop closure is accepted when its match scores at least this (0–1).
     pub loop_score: f64,
-    /// Scans each side of a loop candidate that make its map.
+    /// Key scans each side of a loop candidate that make its map, at most ...
     pub loop_map_scans: usize,
+    /// ... spread over up to this much travel each side, metres.
+    pub loop_map_travel: f64,
     /// A loop closure is rejected when the translations scoring nearly as well as its best
     /// spread wider than this (standard deviation, metres): the match is ambiguous.
     pub loop_max_spread: f64,
@@ -89,6 +91,7 @@ impl Default for MapperOptions {
             loop_window: Window { linear: 1.2, angular: 0.45 },
             loop_score: 0.55,
             loop_map_scans: 8,
+            loop_map_travel: 4.0,
             loop_max_spread: 0.3,
             loop_min_conditioning: 0.02,
             loop_search_every: 0.5,
@@ -531,14 +534,44 @@ impl Mapper {
             .filter(|(_, d)| *d < o.loop_radius)
             .min_by(|a, b| a.1.total_cmp(&b.1));
         let Some((j, _)) = candidate else { return };
-        // Its map: the key scans about it, none of the last few metres.
+        // Its map: key scans about it along the path, up to `loop_map_travel` metres each
+        // way, about evenly spaced (a dense log's key scans are centimetres apart; the map
+        // must span metres to be told from a look-alike), none of the last few metres.
+        let end = self.keys.partition_point(|&i| i < k - o.loop_min_gap / 2);
         let at = self.keys.partition_point(|&i| i < j);
-        let lo = at.saturating_sub(o.loop_map_scans);
-        let hi = (at + o.loop_map_scans + 1).min(self.keys.partition_point(|&i| i < k - o.loop_min_gap / 2));
-        if hi <= lo {
+        if at >= end {
             return;
         }
-        let keys = &self.keys[lo..hi];
+        let spacing = o.loop_map_travel / o.loop_map_scans.max(1) as f64;
+        let travel_at = |i: usize| self.nodes[self.keys[i]].travel;
+        let centre = travel_at(at);
+        let mut keys = vec![self.keys[at]];
+        let (mut next, mut i) = (centre - spacing, at);
+        while i > 0 && keys.len() <= o.loop_map_scans {
+            i -= 1;
+            let t = travel_at(i);
+            if t < centre - o.loop_map_travel {
+                break;
+            }
+            if t <= next {
+                keys.push(self.keys[i]);
+                next = t - spacing;
+            }
+        }
+        keys.reverse();
+        let (mut next, mut i, before) = (centre + spacing, at, keys.len());
+        while i + 1 < end && keys.len() - before < o.loop_map_scans {
+            i += 1;
+            let t = travel_at(i);
+            if t > centre + o.loop_map_travel {
+                break;
+            }
+            if t >= next {
+                keys.push(self.keys[i]);
+                next = t + spacing;
+            }
+        }
+        let keys = &keys[..];
         let map = self.world_points(keys);
         if map.len() < 50 {
             return;
