@@ -154,6 +154,17 @@ pub struct Mapper {
     local: Option<LocalMap>,
     /// What the odometry's errors have been found to be.
     calibration: OdometryCalibration,
+    /// The latest scans' [`ScanGeometry`], by node.
+    geometries: std::collections::VecDeque<(usize, std::sync::Arc<ScanGeometry>)>,
+}
+
+/// What a scan contributes to a likelihood field, in the robot frame.
+#[derive(Clone, Debug, Default)]
+struct ScanGeometry {
+    /// Segments known to be seen.
+    seen: Vec<([f64; 2], [f64; 2])>,
+    /// Points on its walls, every half cell.
+    walls: Vec<[f64; 2]>,
 }
 
 /// The fields of the local map, and what they were built from.
@@ -242,93 +253,102 @@ impl Mapper {
             .collect()
     }
 
-    /// The beams of scans `nodes` in the world: (laser position, end or the end of the usable
-    /// range), for the field's known space.
-    fn world_rays(&self, nodes: &[usize]) -> Vec<([f64; 2], [f64; 2])> {
+    /// What a scan contributes to a likelihood field, in the robot frame (computed once per
+    /// scan: the local map reuses it for as long as the scan is in it).
+    ///
+    /// Seen: the beams of used readings, free space short of the limit where the sensor said
+    /// "nothing within range" (the URG's error code 0); any other reading says nothing (one
+    /// not used would mark a wall's cells seen with no point on them, and a reading at the
+    /// maximum, CARMEN's 81.83 m, is only "no return": out of range, or a dark, shiny or
+    /// glass surface well within it). The walls between the beams' ends were seen too, and so,
+    /// as far as the field reaches, is the space just behind them: a point that lands there went
+    /// through a wall and is scored as such (were it unknown, only the points short of a wall
+    /// would count, and each would pull the scan onto the wall: forwards, approaching one).
+    /// Behind a wall, not past its end: the shadow falls along the wall's normal.
+    ///
+    /// Walls: the [`wall_segments`](Self::wall_segments) sampled every half cell. A wall seen
+    /// far away or at a grazing angle is a row of dots 10–30 cm apart; a field of dots dips
+    /// between them, and those dips pull a scan along the wall (along a corridor, always back
+    /// towards where the map is dense: the map shrinks).
+    fn scan_geometry(&self, scan: &LaserScan) -> ScanGeometry {
         let o = &self.options;
         let shadow = 3.0 * o.sigma;
-        let mut rays = Vec::new();
-        for n in nodes.iter().map(|&i| &self.nodes[i]) {
-            let laser = n.pose.compose(&o.laser);
-            let usable = self.usable(&n.scan);
-            let nothing_within = f64::from(n.scan.range_max).min(o.max_range) * (1.0 - 2.0 * o.range_margin);
-            for (i, &r) in n.scan.ranges.iter().enumerate().step_by(2) {
-                // Free space up to a used reading, and short of the limit where the sensor said
-                // "nothing within range" (the URG's error code 0). Any other reading says
-                // nothing: one not used would mark a wall's cells seen with no point on them,
-                // and a reading at the maximum (CARMEN's 81.83 m) is only "no return": out of
-                // range, or a dark, shiny or glass surface well within it.
-                let length = if usable[i] {
-                    f64::from(r)
-                } else if r == 0.0 {
-                    nothing_within
-                } else {
-                    continue;
-                };
-                let a = n.scan.angle(i);
-                let end = laser.compose(&Pose2::new(length * a.cos(), length * a.sin(), 0.0));
-                rays.push(([laser.x, laser.y], [end.x, end.y]));
+        let half = o.resolution / 2.0;
+        let laser = o.laser;
+        let mut seen = Vec::new();
+        let usable = self.usable(scan);
+        let nothing_within = f64::from(scan.range_max).min(o.max_range) * (1.0 - 2.0 * o.range_margin);
+        for (i, &r) in scan.ranges.iter().enumerate().step_by(2) {
+            let length = if usable[i] {
+                f64::from(r)
+            } else if r == 0.0 {
+                nothing_within
+            } else {
+                continue;
+            };
+            let a = scan.angle(i);
+            let end = laser.compose(&Pose2::new(length * a.cos(), length * a.sin(), 0.0));
+            seen.push(([laser.x, laser.y], [end.x, end.y]));
+        }
+        let mut walls = Vec::new();
+        for (a, b) in self.wall_segments(scan) {
+            seen.push((a, b));
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let length = dx.hypot(dy);
+            // Away from the laser: along the normal, or the beam for a lone reading.
+            let (mut nx, mut ny) = if length > 1e-9 {
+                (-dy / length, dx / length)
+            } else {
+                let (bx, by) = (a[0] - laser.x, a[1] - laser.y);
+                let r = bx.hypot(by).max(1e-9);
+                (bx / r, by / r)
+            };
+            if nx * (a[0] - laser.x) + ny * (a[1] - laser.y) < 0.0 {
+                (nx, ny) = (-nx, -ny);
             }
-            // The walls between the beams' ends were seen too, and so, as far as the field
-            // reaches, is the space just behind them: a point that lands there went through a
-            // wall and is scored as such (were it unknown, only the points short of a wall
-            // would count, and each would pull the scan onto the wall: forwards, approaching
-            // one). Behind a wall, not past its end: the shadow falls along the wall's normal.
-            let (s, c) = n.pose.theta.sin_cos();
-            let world = |p: [f64; 2]| [n.pose.x + c * p[0] - s * p[1], n.pose.y + s * p[0] + c * p[1]];
-            let half = o.resolution / 2.0;
-            for (a, b) in self.wall_segments(&n.scan) {
-                let (a, b) = (world(a), world(b));
-                rays.push((a, b));
-                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-                let length = dx.hypot(dy);
-                // Away from the laser: along the normal, or the beam for a lone reading.
-                let (mut nx, mut ny) = if length > 1e-9 {
-                    (-dy / length, dx / length)
-                } else {
-                    let (bx, by) = (a[0] - laser.x, a[1] - laser.y);
-                    let r = bx.hypot(by).max(1e-9);
-                    (bx / r, by / r)
-                };
-                if nx * (a[0] - laser.x) + ny * (a[1] - laser.y) < 0.0 {
-                    (nx, ny) = (-nx, -ny);
-                }
-                let steps = (length / half).ceil() as usize;
-                for i in 0..=steps {
-                    let t = if steps == 0 { 0.0 } else { i as f64 / steps as f64 };
-                    let p = [a[0] + t * dx, a[1] + t * dy];
-                    rays.push((p, [p[0] + nx * shadow, p[1] + ny * shadow]));
-                }
+            let steps = (length / half).ceil().max(1.0) as usize;
+            for i in 0..=steps {
+                let t = i as f64 / steps as f64;
+                let p = [a[0] + t * dx, a[1] + t * dy];
+                seen.push((p, [p[0] + nx * shadow, p[1] + ny * shadow]));
+                walls.push(p);
             }
         }
-        rays
+        ScanGeometry { seen, walls }
     }
 
-    /// The walls of scans `nodes` in the world, for a likelihood field: each scan's
-    /// [`wall_segments`](Self::wall_segments) sampled every half cell, one point (their mean)
-    /// per half cell. A wall seen far away or at a grazing angle is a row of dots 10–30 cm
-    /// apart; a field of dots dips between them, and those dips pull a scan along the wall
-    /// (along a corridor, always back towards where the map is dense: the map shrinks).
-    fn world_points(&self, nodes: &[usize]) -> Vec<[f64; 2]> {
+    /// Node `i`'s [`ScanGeometry`], from the cache of the latest ones when it is there.
+    fn geometry(&mut self, i: usize) -> std::sync::Arc<ScanGeometry> {
+        if let Some((_, g)) = self.geometries.iter().find(|(j, _)| *j == i) {
+            return g.clone();
+        }
+        let g = std::sync::Arc::new(self.scan_geometry(&self.nodes[i].scan));
+        if self.geometries.len() >= 2 * self.options.local_scans + 2 {
+            self.geometries.pop_front();
+        }
+        self.geometries.push_back((i, g.clone()));
+        g
+    }
+
+    /// The field's material for scans `nodes` in the world: the seen segments, and the walls
+    /// as one point (their mean) per half cell.
+    fn world_map(&mut self, nodes: &[usize]) -> (Vec<[f64; 2]>, Vec<([f64; 2], [f64; 2])>) {
         let half = self.options.resolution / 2.0;
         let mut keyed: Vec<((i64, i64), [f64; 2])> = Vec::new();
-        let mut put =
-            |p: [f64; 2]| keyed.push((((p[0] / half).floor() as i64, (p[1] / half).floor() as i64), p));
-        for n in nodes.iter().map(|&i| &self.nodes[i]) {
-            let (s, c) = n.pose.theta.sin_cos();
-            let world = |p: [f64; 2]| [n.pose.x + c * p[0] - s * p[1], n.pose.y + s * p[0] + c * p[1]];
-            for (a, b) in self.wall_segments(&n.scan) {
-                let (a, b) = (world(a), world(b));
-                let steps = ((b[0] - a[0]).hypot(b[1] - a[1]) / half).ceil().max(1.0) as usize;
-                for i in 0..steps {
-                    let t = i as f64 / steps as f64;
-                    put([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
-                }
-                put(b);
-            }
+        let mut seen = Vec::new();
+        for &i in nodes {
+            let g = self.geometry(i);
+            let pose = self.nodes[i].pose;
+            let (s, c) = pose.theta.sin_cos();
+            let world = |p: &[f64; 2]| [pose.x + c * p[0] - s * p[1], pose.y + s * p[0] + c * p[1]];
+            seen.extend(g.seen.iter().map(|(a, b)| (world(a), world(b))));
+            keyed.extend(g.walls.iter().map(|p| {
+                let w = world(p);
+                (((w[0] / half).floor() as i64, (w[1] / half).floor() as i64), w)
+            }));
         }
         keyed.sort_by_key(|(k, _)| *k);
-        let mut out = Vec::new();
+        let mut points = Vec::new();
         let mut i = 0;
         while i < keyed.len() {
             let key = keyed[i].0;
@@ -339,9 +359,9 @@ impl Mapper {
                 count += 1.0;
                 i += 1;
             }
-            out.push([sx / count, sy / count]);
+            points.push([sx / count, sy / count]);
         }
-        out
+        (points, seen)
     }
 
     /// A scan's usable readings as wall segments in the robot frame: consecutive readings less
@@ -391,11 +411,12 @@ impl Mapper {
         if !self.local.as_ref().is_some_and(current) {
             let from = self.keys.len().saturating_sub(o.local_scans);
             let keys = &self.keys[from..];
-            let points = self.world_points(keys);
+            let keys = keys.to_vec();
+            let (points, seen) = self.world_map(&keys);
+            let o = &self.options;
             // Margin for the search window; points past it land on unknown space anyway.
             let margin = o.window.linear + 3.0 * o.sigma;
-            let fine = LikelihoodField::new(&points, o.resolution, o.sigma, margin)
-                .with_unknown(&self.world_rays(keys));
+            let fine = LikelihoodField::new(&points, o.resolution, o.sigma, margin).with_unknown(&seen);
             let coarse = fine.max_pooled(4);
             let usable = points.len() >= 20;
             self.local =
@@ -572,12 +593,12 @@ impl Mapper {
             }
         }
         let keys = &keys[..];
-        let map = self.world_points(keys);
+        let (map, seen) = self.world_map(keys);
         if map.len() < 50 {
             return;
         }
-        let field = LikelihoodField::new(&map, o.resolution, o.sigma, o.loop_window.linear + 1.0)
-            .with_unknown(&self.world_rays(keys));
+        let field =
+            LikelihoodField::new(&map, o.resolution, o.sigma, o.loop_window.linear + 1.0).with_unknown(&seen);
         let coarse = field.max_pooled(4);
         let points = &self.nodes[k].points;
         let found = correlative(&field, &coarse, points, me, o.loop_window, 8);
