@@ -158,11 +158,14 @@ pub struct Mapper {
     geometries: std::collections::VecDeque<(usize, std::sync::Arc<ScanGeometry>)>,
 }
 
+/// A line segment's two ends.
+type Segment = ([f64; 2], [f64; 2]);
+
 /// What a scan contributes to a likelihood field, in the robot frame.
 #[derive(Clone, Debug, Default)]
 struct ScanGeometry {
     /// Segments known to be seen.
-    seen: Vec<([f64; 2], [f64; 2])>,
+    seen: Vec<Segment>,
     /// Points on its walls, every half cell.
     walls: Vec<[f64; 2]>,
 }
@@ -332,7 +335,7 @@ impl Mapper {
 
     /// The field's material for scans `nodes` in the world: the seen segments, and the walls
     /// as one point (their mean) per half cell.
-    fn world_map(&mut self, nodes: &[usize]) -> (Vec<[f64; 2]>, Vec<([f64; 2], [f64; 2])>) {
+    fn world_map(&mut self, nodes: &[usize]) -> (Vec<[f64; 2]>, Vec<Segment>) {
         let half = self.options.resolution / 2.0;
         let mut keyed: Vec<((i64, i64), [f64; 2])> = Vec::new();
         let mut seen = Vec::new();
@@ -368,7 +371,7 @@ impl Mapper {
     /// than [`MapperOptions::wall_gap`] apart are joined (the surface between them was seen,
     /// the beams merely missed it); a reading with no such neighbour is a segment of length
     /// zero.
-    fn wall_segments(&self, scan: &LaserScan) -> Vec<([f64; 2], [f64; 2])> {
+    fn wall_segments(&self, scan: &LaserScan) -> Vec<Segment> {
         let o = &self.options;
         let usable = self.usable(scan);
         let mut out = Vec::new();
