@@ -5,7 +5,7 @@ use rfidbot_msgs::{LaserScan, Pose2, Time};
 use crate::calibration::OdometryCalibration;
 use crate::graph::{Edge, optimize};
 use crate::likelihood::LikelihoodField;
-use crate::matcher::{Window, correlative, hessian, refine, weak_prior};
+use crate::matcher::{Match, Window, correlative, hessian, refine, weak_prior};
 
 /// Options, with defaults that suit 2-D laser logs of buildings.
 #[derive(Clone, Debug, PartialEq)]
@@ -453,41 +453,19 @@ impl Mapper {
             let local = self.local.as_ref().expect("just built");
             let (field, coarse) = (&local.fine, &local.coarse);
             let m = correlative(field, coarse, &points, guess, window, 6);
-            // The odometry's information over this interval, from its drift: the refinement
-            // weighs the match against it (the field's residuals count about 0.3 on its 0–1
-            // scale, hence the tenth). Where the scan pins a direction the match decides;
-            // along a featureless corridor the odometry does.
-            let dist = delta.x.hypot(delta.y);
-            let st = 0.02 + 0.1 * dist;
-            let sr = 0.005 + 0.1 * delta.theta.abs() + 0.02 * dist;
-            let nominal = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(
-                1.0 / (st * st),
-                1.0 / (st * st),
-                1.0 / (sr * sr),
-            ));
+            let nominal = odometry_information(&delta);
             let mut h_odom = nominal;
-            // A poor match may be the odometry's failure, not the scan's (a turn on the spot
-            // it missed, a wheel that slipped): search every heading, and if that fits far
-            // better, the odometry is not to be trusted for this interval.
-            let mut m = m;
-            let mut anchor = guess;
-            let mut recovered = false;
-            if m.score < o.recovery_score && points.len() >= 50 {
-                let wide = Window { linear: window.linear.max(0.5), angular: std::f64::consts::PI };
-                let r = correlative(field, coarse, &points, guess, wide, 6);
-                // Taken when it fits well, not merely better (a corridor's glass stretch fits
-                // nothing well; a scan of a few points, anywhere). Half-turned, a corridor looks
-                // much the same: the search's pull towards the odometry then picks the nearer.
-                if r.score >= m.score + 0.15 && r.score >= o.recovery_score {
-                    // The heading found, the position searched again about the odometry's in
-                    // the usual window (along a corridor the wide search's position is any).
-                    anchor = Pose2::new(guess.x, guess.y, r.pose.theta);
-                    m = correlative(field, coarse, &points, anchor, window, 6);
-                    recovered = true;
-                    self.stats.recoveries += 1;
-                    h_odom[(2, 2)] = weak_prior(points.len())[(2, 2)] * 10.0;
-                }
-            }
+            let dist = delta.x.hypot(delta.y);
+            let (m, anchor, recovered) =
+                match recover(field, coarse, &points, guess, window, &m, o.recovery_score) {
+                    Some((anchor, m)) => {
+                        self.stats.recoveries += 1;
+                        // The odometry's heading is not to be trusted for this interval.
+                        h_odom[(2, 2)] = weak_prior(points.len())[(2, 2)] * 10.0;
+                        (m, anchor, true)
+                    }
+                    None => (m, guess, false),
+                };
             let m = refine(field, &points, m.pose, anchor, h_odom / 10.0, 15);
             if m.score > 0.3 {
                 pose = m.pose;
@@ -514,15 +492,9 @@ impl Mapper {
         } else {
             self.stats.weak_matches += 1;
         }
-        let prev_pose = self.nodes[k - 1].pose;
-        self.calibration.observe(&delta, &prev_pose.between(&pose), pinned.0, pinned.1);
-        self.edges.push(Edge {
-            from: k - 1,
-            to: k,
-            measurement: prev_pose.between(&pose),
-            information: info,
-            robust: false,
-        });
+        let measured = self.nodes[k - 1].pose.between(&pose);
+        self.calibration.observe(&delta, &measured, pinned.0, pinned.1);
+        self.edges.push(Edge { from: k - 1, to: k, measurement: measured, information: info, robust: false });
         let travel = self.nodes[k - 1].travel + delta.x.hypot(delta.y) + 0.2 * delta.theta.abs();
         self.nodes.push(Node { time, pose, odom, points, scan: scan.clone(), travel });
         let last_key = self.nodes[*self.keys.last().expect("the first scan is a key")].odom;
@@ -651,6 +623,49 @@ impl Mapper {
             n.pose = p;
         }
     }
+}
+
+/// The odometry's information over an interval that moved `delta`, from its drift, in the
+/// units of the matcher's Hessian × 10 (the field's residuals count about 0.3 on its 0–1
+/// scale). Weighed against the match: where the scan pins a direction the match decides;
+/// along a featureless corridor the odometry does.
+fn odometry_information(delta: &Pose2) -> nalgebra::Matrix3<f64> {
+    let dist = delta.x.hypot(delta.y);
+    let st = 0.02 + 0.1 * dist;
+    let sr = 0.005 + 0.1 * delta.theta.abs() + 0.02 * dist;
+    nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(
+        1.0 / (st * st),
+        1.0 / (st * st),
+        1.0 / (sr * sr),
+    ))
+}
+
+/// A poor match `m` may be the odometry's failure, not the scan's (a turn on the spot it
+/// missed, a wheel that slipped): search every heading, and take what fits well, not merely
+/// better (a corridor's glass stretch fits nothing well; a scan of a few points, anywhere).
+/// Half-turned, a corridor looks much the same: the search's pull towards the odometry then
+/// picks the nearer. With the heading found, the position is searched again about the
+/// odometry's in the usual window (along a corridor the wide search's position is any).
+/// Returns the new anchor (the odometry's position, the found heading) and its match.
+fn recover(
+    field: &LikelihoodField,
+    coarse: &LikelihoodField,
+    points: &[[f64; 2]],
+    guess: Pose2,
+    window: Window,
+    m: &Match,
+    good: f64,
+) -> Option<(Pose2, Match)> {
+    if m.score >= good || points.len() < 50 {
+        return None;
+    }
+    let wide = Window { linear: window.linear.max(0.5), angular: std::f64::consts::PI };
+    let r = correlative(field, coarse, points, guess, wide, 6);
+    if r.score < m.score + 0.15 || r.score < good {
+        return None;
+    }
+    let anchor = Pose2::new(guess.x, guess.y, r.pose.theta);
+    Some((anchor, correlative(field, coarse, points, anchor, window, 6)))
 }
 
 /// The ratio of the smallest to the largest eigenvalue of the translational (x, y) block of a
