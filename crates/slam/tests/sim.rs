@@ -4,7 +4,7 @@
 use rfidbot_control::{RouteConfig, RouteFollower};
 use rfidbot_msgs::{Message, Pose2, Record, topics};
 use rfidbot_sim::{RunOptions, SimConfig, Simulator, World, run};
-use rfidbot_slam::eval::{Stamped, absolute_error};
+use rfidbot_slam::eval::{Stamped, TrajectoryError, absolute_error};
 use rfidbot_slam::{Mapper, MapperOptions};
 
 fn lap_of_seed_test3() -> Vec<Record> {
@@ -72,16 +72,20 @@ fn map_odometry(
     (mapper, truth, odo)
 }
 
+/// The SLAM's and the odometry's absolute trajectory errors against the truth.
+fn errors(mapper: &Mapper, truth: &[Stamped], odo: &[Stamped]) -> (TrajectoryError, TrajectoryError) {
+    let est: Vec<Stamped> =
+        mapper.nodes().iter().map(|n| (n.time.as_secs_f64(), n.pose.x, n.pose.y, n.pose.theta)).collect();
+    (absolute_error(truth, &est, 0.001).unwrap(), absolute_error(truth, odo, 0.001).unwrap())
+}
+
 /// The figures of docs/BENCHMARKS.md: `cargo test --release -p rfidbot-slam --test sim -- --nocapture`.
-/// (The accuracy target on this world, RMSE ≤ 0.05 m after 6 laps, is not met yet.)
+/// (The target on this world, RMSE ≤ 0.05 m, is for all 6 laps: `rfidbot map`, in BENCHMARKS.)
 #[test]
 fn a_lap_of_seed_test3_is_mapped_deterministically() {
     let records = lap_of_seed_test3();
     let (mapper, truth, odo) = map(&records);
-    let est: Vec<Stamped> =
-        mapper.nodes().iter().map(|n| (n.time.as_secs_f64(), n.pose.x, n.pose.y, n.pose.theta)).collect();
-    let slam = absolute_error(&truth, &est, 0.001).unwrap();
-    let dead = absolute_error(&truth, &odo, 0.001).unwrap();
+    let (slam, dead) = errors(&mapper, &truth, &odo);
     println!(
         "seed-test3, one lap: SLAM ATE {:.3} m (max {:.3}), odometry {:.3} m; {:?}",
         slam.rmse,
@@ -146,10 +150,7 @@ fn an_odometry_that_misses_a_turn_is_recovered() {
     let slip = at.compose(&Pose2::new(0.0, 0.0, 1.2)).compose(&at.inverse());
     let (mapper, truth, odo) =
         map_odometry(&first, 2, false, |t, p| if t < 20.0 { p } else { slip.compose(&p) });
-    let est: Vec<Stamped> =
-        mapper.nodes().iter().map(|n| (n.time.as_secs_f64(), n.pose.x, n.pose.y, n.pose.theta)).collect();
-    let slam = absolute_error(&truth, &est, 0.001).unwrap();
-    let dead = absolute_error(&truth, &odo, 0.001).unwrap();
+    let (slam, dead) = errors(&mapper, &truth, &odo);
     println!(
         "odometry missing a 1.2 rad turn: SLAM ATE {:.3} m, odometry {:.3} m; {:?}",
         slam.rmse,
