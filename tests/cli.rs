@@ -504,6 +504,8 @@ fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
     // learnt from nothing and stays nominal.
     assert!(out.contains("odometry as measured by the scans: distance ×1.0000"), "{out}");
     assert!(out.contains("(0 m and "), "{out}");
+    // Out and back along one hallway: the return leg passes the way out's submaps.
+    assert!(out.contains("final search against "), "{out}");
     // One timing row per scan, the graph growing by a node each.
     let timings = std::fs::read_to_string(out_dir.join("timings.csv")).unwrap();
     let rows: Vec<Vec<f64>> =
@@ -520,8 +522,16 @@ fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
     let rmse: f64 = truth.split("ATE RMSE ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
     assert!(rmse < 0.06, "{truth}");
     let plain = dir.path().join("plain");
-    let (out, _) = ok(&["map", &log, "-o", plain.to_str().unwrap(), "-q", "--no-odometry-calibration"]);
-    assert!(!out.contains("odometry as measured"), "{out}");
+    let (out, _) = ok(&[
+        "map",
+        &log,
+        "-o",
+        plain.to_str().unwrap(),
+        "-q",
+        "--no-odometry-calibration",
+        "--no-final-closures",
+    ]);
+    assert!(!out.contains("odometry as measured") && !out.contains("final search"), "{out}");
     let q = dir.path().join("q.pgm");
     let (qout, _) = ok(&["quantize", out_dir.join("map.pgm").to_str().unwrap(), "-o", q.to_str().unwrap()]);
     assert!(qout.contains("background 205"), "{qout}");

@@ -6,11 +6,11 @@
 use faer::linalg::solvers::SolveCore;
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Conj, Mat, Side};
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::{Matrix2, Matrix3, Vector2};
 use rfidbot_msgs::{Pose2, normalize_angle};
 
-/// A constraint: pose `to` seen from pose `from` is `measurement`, with diagonal information
-/// (inverse variances of x, y, θ).
+/// A constraint: pose `to` seen from pose `from` is `measurement`, with the information (the
+/// inverse covariance) of its error: x, y in the frame of `to` as measured, and θ.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Edge {
     /// The observing pose.
@@ -19,10 +19,26 @@ pub struct Edge {
     pub to: usize,
     /// `to` in `from`'s frame.
     pub measurement: Pose2,
-    /// Information of x, y (m⁻²) and θ (rad⁻²).
-    pub information: [f64; 3],
+    /// Information of x, y (m⁻²) and θ (rad⁻²), symmetric; [`in_frame`] turns a world-frame
+    /// one (a scan match's Hessian) into this.
+    pub information: Matrix3<f64>,
     /// Whether the robust kernel applies (loop closures; not the chain of matches).
     pub robust: bool,
+}
+
+/// The information of a pose's (x, y, θ) in the world frame as that of an edge's error in the
+/// frame at heading `theta` (its `to` pose's): a corridor's weak direction stays along the
+/// corridor whichever way the robot faces.
+pub fn in_frame(world: &Matrix3<f64>, theta: f64) -> Matrix3<f64> {
+    let (s, c) = theta.sin_cos();
+    let t = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+    let m = t.transpose() * world * t;
+    (m + m.transpose()) / 2.0
+}
+
+/// A diagonal information: x, y, θ.
+pub fn diagonal(x: f64, y: f64, theta: f64) -> Matrix3<f64> {
+    Matrix3::from_diagonal(&nalgebra::Vector3::new(x, y, theta))
 }
 
 fn rot_t(theta: f64) -> Matrix2<f64> {
@@ -66,7 +82,8 @@ pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: 
         let mut total = 0.0;
         for e in edges {
             let (err, ja, jb) = linearize(poses[e.from], poses[e.to], e.measurement);
-            let chi2: f64 = (0..3).map(|k| err[k] * err[k] * e.information[k]).sum();
+            let info = &e.information;
+            let chi2: f64 = (0..3).map(|m| (0..3).map(|k| err[m] * info[(m, k)] * err[k]).sum::<f64>()).sum();
             let w = if e.robust { 1.0 / (1.0 + chi2 / (cauchy * cauchy)) } else { 1.0 };
             total += if e.robust { cauchy * cauchy * (1.0 + chi2 / (cauchy * cauchy)).ln() } else { chi2 };
             let blocks = [(e.from, &ja), (e.to, &jb)];
@@ -78,7 +95,10 @@ pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: 
                             if row < column {
                                 continue;
                             }
-                            let v: f64 = (0..3).map(|m| ji[m][r] * e.information[m] * w * jk[m][col]).sum();
+                            let v: f64 = (0..3)
+                                .map(|m| (0..3).map(|q| ji[m][r] * info[(m, q)] * jk[q][col]).sum::<f64>())
+                                .sum::<f64>()
+                                * w;
                             if v != 0.0 {
                                 triplets.push(Triplet::new(row, column, v));
                             }
@@ -86,7 +106,10 @@ pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: 
                     }
                 }
                 for r in 0..3 {
-                    let v: f64 = (0..3).map(|m| ji[m][r] * e.information[m] * w * err[m]).sum();
+                    let v: f64 = (0..3)
+                        .map(|m| (0..3).map(|q| ji[m][r] * info[(m, q)] * err[q]).sum::<f64>())
+                        .sum::<f64>()
+                        * w;
                     b[3 * pi + r] += v;
                 }
             }
@@ -120,6 +143,47 @@ pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: 
 mod tests {
     use super::*;
 
+    /// A corridor along the world's y axis, driven facing up it: pinned across (world x), free
+    /// along (world y). In the edges' frame (the robot's) that is pinned in y, free in x.
+    #[test]
+    fn a_world_information_turns_into_the_robots_frame() {
+        let world = diagonal(1e4, 1.0, 50.0);
+        let robot = in_frame(&world, std::f64::consts::FRAC_PI_2);
+        assert!((robot - diagonal(1.0, 1e4, 50.0)).abs().max() < 1e-9, "{robot}");
+        // Facing along x nothing turns; at 45° the weak direction is the diagonal.
+        assert!((in_frame(&world, 0.0) - world).abs().max() < 1e-12);
+        let d = in_frame(&world, std::f64::consts::FRAC_PI_4);
+        let along = nalgebra::Vector3::new(1.0, 1.0, 0.0).normalize();
+        let along_world = nalgebra::Vector3::new(0.0, 1.0, 0.0);
+        assert!((along.dot(&(d * along)) - along_world.dot(&(world * along_world))).abs() < 1e-9);
+    }
+
+    /// The chain's matches measured 1 m a step along a corridor (they cannot tell the distance
+    /// along it); a closure says the robot went 9.45 m. The chain gives way along the
+    /// corridor and stays straight across it.
+    #[test]
+    fn a_corridor_gives_way_along_itself_not_across() {
+        let up = std::f64::consts::FRAC_PI_2;
+        let info = in_frame(&diagonal(1e4, 1.0, 1e4), up);
+        let mut poses: Vec<Pose2> = (0..10).map(|i| Pose2::new(0.0, i as f64, up)).collect();
+        let step = Pose2::new(1.0, 0.0, 0.0);
+        let mut edges: Vec<Edge> = (0..9)
+            .map(|i| Edge { from: i, to: i + 1, measurement: step, information: info, robust: false })
+            .collect();
+        edges.push(Edge {
+            from: 0,
+            to: 9,
+            measurement: Pose2::new(9.45, 0.0, 0.0),
+            information: diagonal(1e3, 1e3, 1e3),
+            robust: false,
+        });
+        optimize(&mut poses, &edges, 10, 3.0);
+        assert!((poses[9].y - 9.45).abs() < 0.01, "{:?}", poses[9]);
+        for p in &poses {
+            assert!(p.x.abs() < 1e-3 && (p.theta - up).abs() < 1e-3, "{p:?}");
+        }
+    }
+
     #[test]
     fn closes_a_square_loop_and_ignores_a_false_closure() {
         let truth = [
@@ -128,7 +192,7 @@ mod tests {
             Pose2::new(2.0, 2.0, std::f64::consts::PI),
             Pose2::new(0.0, 2.0, -std::f64::consts::FRAC_PI_2),
         ];
-        let info = [100.0, 100.0, 400.0];
+        let info = diagonal(100.0, 100.0, 400.0);
         let mut edges = vec![];
         let mut poses = vec![Pose2::default()];
         for i in 0..3 {
@@ -142,7 +206,7 @@ mod tests {
             from: 3,
             to: 0,
             measurement: truth[3].between(&truth[0]),
-            information: [1000.0, 1000.0, 4000.0],
+            information: diagonal(1000.0, 1000.0, 4000.0),
             robust: true,
         });
         // A false closure: "pose 2 is at pose 0".
@@ -150,7 +214,7 @@ mod tests {
             from: 2,
             to: 0,
             measurement: Pose2::default(),
-            information: [1000.0, 1000.0, 4000.0],
+            information: diagonal(1000.0, 1000.0, 4000.0),
             robust: true,
         });
         let before = poses[3];

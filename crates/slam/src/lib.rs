@@ -10,11 +10,17 @@
 //!    over a window, coarse then fine ([`matcher`]), then Gauss–Newton on the interpolated
 //!    field weighed against the odometry's information. A poor match is searched again over
 //!    every heading, in case the odometry failed.
-//! 3. Add a node to the pose graph ([`graph`]) with the match as its edge to the previous one;
-//!    teach the calibration where the match measured the motion well.
+//! 3. Add a node to the pose graph ([`graph`]) with the match as its edge to the previous one,
+//!    its information the match's Hessian turned into the edge's frame (along a corridor the
+//!    chain gives way, across it it does not); teach the calibration where the match measured
+//!    the motion well.
 //! 4. Look for a loop closure: the scan matched against the map of older scans near it, with a
 //!    wider window; a match that scores well and pins both directions adds an edge; the graph
 //!    is optimised with a robust (Cauchy) kernel, so a false closure pulls little.
+//!
+//! At the end ([`Mapper::finish`]) the key scans are cut into submaps (stretches of path), every
+//! key scan half a metre apart is matched against the submaps of the other passes near it in a
+//! narrow window, and the closures found join the graph before its last optimisation.
 //!
 //! [`occupancy`] renders the final map; [`quantize`] is the 2009 report's AutoQuantize;
 //! [`eval`] scores trajectories (Kümmerle et al. 2009 relations; ATE against ground truth).
@@ -30,4 +36,4 @@ pub mod occupancy;
 pub mod quantize;
 pub mod raster;
 
-pub use mapper::{Mapper, MapperOptions, MapperStats};
+pub use mapper::{Mapper, MapperOptions, MapperStats, Submap};

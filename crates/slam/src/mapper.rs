@@ -3,7 +3,7 @@
 use rfidbot_msgs::{LaserScan, Pose2, Time};
 
 use crate::calibration::OdometryCalibration;
-use crate::graph::{Edge, optimize};
+use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::LikelihoodField;
 use crate::matcher::{Match, Window, correlative, hessian, refine, weak_prior};
 
@@ -69,6 +69,14 @@ pub struct MapperOptions {
     /// Consecutive readings closer than this are one wall in the map scans are matched
     /// against (metres): farther apart, a gap (a doorway, an edge in depth).
     pub wall_gap: f64,
+    /// When the log ends, match key scans against the [`Submap`]s of the other passes
+    /// through the same place ([`Mapper::finish`]): the closures the online search, one
+    /// candidate at a time in a wide window while the map was still bent, did not find.
+    pub final_closures: bool,
+    /// The travel a submap spans, metres.
+    pub submap_travel: f64,
+    /// The search window of a final closure: narrow, the map is consistent by then.
+    pub final_window: Window,
 }
 
 impl Default for MapperOptions {
@@ -96,6 +104,9 @@ impl Default for MapperOptions {
             loop_min_conditioning: 0.02,
             loop_search_every: 0.5,
             wall_gap: 0.3,
+            final_closures: true,
+            submap_travel: 8.0,
+            final_window: Window { linear: 0.4, angular: 0.15 },
         }
     }
 }
@@ -117,6 +128,24 @@ pub struct MapperStats {
     pub key_scans: usize,
     /// Graph optimisations run.
     pub optimizations: usize,
+    /// Submaps the final search matched against.
+    pub submaps: usize,
+    /// Closures the final search accepted.
+    pub final_accepted: usize,
+    /// ... and rejected.
+    pub final_rejected: usize,
+}
+
+/// A stretch of the path (about [`MapperOptions::submap_travel`] metres of it) whose key
+/// scans make one map, anchored at its middle scan: what the final closures match against.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Submap {
+    /// The key scans it is made of (at most `2 × loop_map_scans + 1`, evenly spread).
+    pub nodes: Vec<usize>,
+    /// The scan its closures are measured from.
+    pub anchor: usize,
+    /// The travel at its first and last scan, metres.
+    pub travel: (f64, f64),
 }
 
 /// One scan in the graph.
@@ -446,7 +475,7 @@ impl Mapper {
         let o = self.options.clone();
         let k = self.nodes.len();
         let mut pose = guess;
-        let mut info = [25.0, 25.0, 100.0]; // odometry-only: a few decimetres, a few degrees
+        let mut info = diagonal(25.0, 25.0, 100.0); // odometry-only: a few decimetres, a few degrees
         let mut pinned = (false, false);
         if points.len() >= 10 && self.local_map() {
             let window = o.window.widened(&delta);
@@ -471,7 +500,7 @@ impl Mapper {
                 pose = m.pose;
                 let h_match = hessian(field, &points, m.pose) * 10.0;
                 let total = h_match + h_odom;
-                info = [total[(0, 0)].min(1e5), total[(1, 1)].min(1e5), total[(2, 2)].min(1e6)];
+                info = floored(&in_frame(&total, pose.theta));
                 // Did the scan measure this motion, several times better than the odometry
                 // could (its distance along the way the robot went; its turn)? Not a recovered
                 // interval: its odometry failed, and one slip would outweigh metres of
@@ -593,17 +622,10 @@ impl Mapper {
         }
         self.stats.loops_accepted += 1;
         self.since_loop = 0;
-        // The edge: scan k seen from scan j, through the closure's pose of k, only as sure of
-        // the position as the match's spread allows (a corridor's closure pins little).
-        let info_xy = 1.0 / found.spread.max(0.03).powi(2);
+        // The edge: scan k seen from scan j, through the closure's pose of k.
         let measurement = self.nodes[j].pose.between(&m.pose);
-        self.edges.push(Edge {
-            from: j,
-            to: k,
-            measurement,
-            information: [info_xy, info_xy, 4000.0],
-            robust: true,
-        });
+        let information = closure_information(&hessian(&field, points, m.pose), found.spread, m.pose.theta);
+        self.edges.push(Edge { from: j, to: k, measurement, information, robust: true });
         let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
         optimize(&mut poses, &self.edges, 3, 3.0);
         self.stats.optimizations += 1;
@@ -613,15 +635,141 @@ impl Mapper {
         }
     }
 
-    /// A final optimisation of the whole graph.
+    /// The end of the log: the whole graph optimised, then (with
+    /// [`MapperOptions::final_closures`]) every key scan a
+    /// [`loop_search_every`](MapperOptions::loop_search_every) apart matched against the
+    /// submaps of the other passes near it, the closures found added, and the graph optimised
+    /// again.
     pub fn finish(&mut self) {
+        self.optimize_all(20);
+        if self.options.final_closures && self.final_closures() > 0 {
+            self.optimize_all(20);
+        }
+    }
+
+    fn optimize_all(&mut self, iterations: usize) {
         let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
-        optimize(&mut poses, &self.edges, 20, 3.0);
+        optimize(&mut poses, &self.edges, iterations, 3.0);
         self.stats.optimizations += 1;
         self.generation += 1;
         for (n, p) in self.nodes.iter_mut().zip(poses) {
             n.pose = p;
         }
+    }
+
+    /// The key scans cut into submaps of [`MapperOptions::submap_travel`] metres of travel.
+    pub fn submaps(&self) -> Vec<Submap> {
+        let o = &self.options;
+        let mut out = Vec::new();
+        let mut start = 0;
+        while start < self.keys.len() {
+            let t0 = self.nodes[self.keys[start]].travel;
+            let end =
+                start + self.keys[start..].partition_point(|&i| self.nodes[i].travel < t0 + o.submap_travel);
+            let end = end.max(start + 1);
+            let members = &self.keys[start..end];
+            // Evenly spread, by travel, at most 2 × loop_map_scans + 1 of them.
+            let most = 2 * o.loop_map_scans + 1;
+            let spacing = o.submap_travel / most as f64;
+            let mut nodes = Vec::new();
+            let mut next = f64::MIN;
+            for &i in members {
+                if self.nodes[i].travel >= next {
+                    nodes.push(i);
+                    next = self.nodes[i].travel + spacing;
+                }
+            }
+            let anchor = nodes[nodes.len() / 2];
+            let travel = (t0, self.nodes[members[members.len() - 1]].travel);
+            out.push(Submap { nodes, anchor, travel });
+            start = end;
+        }
+        out
+    }
+
+    /// The final closures (see [`finish`](Self::finish)); returns how many were accepted.
+    fn final_closures(&mut self) -> usize {
+        let o = self.options.clone();
+        let submaps = self.submaps();
+        self.stats.submaps = submaps.len();
+        // The fields of the latest submaps used (consecutive scans ask for the same ones).
+        let mut fields: std::collections::VecDeque<(usize, LikelihoodField, LikelihoodField)> =
+            std::collections::VecDeque::new();
+        let mut accepted = Vec::new();
+        let mut last = f64::MIN;
+        for &k in &self.keys.clone() {
+            let node = &self.nodes[k];
+            if node.travel - last < o.loop_search_every || node.points.len() < 20 {
+                continue;
+            }
+            last = node.travel;
+            let me = node.pose;
+            // The two nearest submaps of other passes, by their nearest scan.
+            let mut near: Vec<(f64, usize)> = submaps
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| {
+                    node.travel < s.travel.0 - o.loop_min_travel
+                        || node.travel > s.travel.1 + o.loop_min_travel
+                })
+                .filter_map(|(i, s)| {
+                    let d = s
+                        .nodes
+                        .iter()
+                        .map(|&j| (self.nodes[j].pose.x - me.x).hypot(self.nodes[j].pose.y - me.y))
+                        .fold(f64::INFINITY, f64::min);
+                    (d < o.loop_radius / 2.0).then_some((d, i))
+                })
+                .collect();
+            near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for &(_, si) in near.iter().take(2) {
+                if !fields.iter().any(|(i, _, _)| *i == si) {
+                    let (map, seen) = self.world_map(&submaps[si].nodes);
+                    let margin = o.final_window.linear + 1.0;
+                    let fine = LikelihoodField::new(&map, o.resolution, o.sigma, margin).with_unknown(&seen);
+                    let coarse = fine.max_pooled(4);
+                    if fields.len() >= 8 {
+                        fields.pop_front();
+                    }
+                    fields.push_back((si, fine, coarse));
+                }
+                let (_, field, coarse) = fields.iter().find(|(i, _, _)| *i == si).expect("just added");
+                let points = &self.nodes[k].points;
+                let found = correlative(field, coarse, points, me, o.final_window, 8);
+                let m = refine(field, points, found.pose, found.pose, weak_prior(points.len()), 20);
+                if m.score < o.loop_score
+                    || found.spread > o.loop_max_spread
+                    || translation_conditioning(&hessian(field, points, m.pose)) < o.loop_min_conditioning
+                {
+                    self.stats.final_rejected += 1;
+                    continue;
+                }
+                self.stats.final_accepted += 1;
+                // Measured from the submap's scan nearest the match: the submap's part the
+                // scan overlaps most, and the shortest lever should the submap bend.
+                let near_to = |j: &usize| {
+                    let p = self.nodes[*j].pose;
+                    (p.x - m.pose.x).hypot(p.y - m.pose.y)
+                };
+                let anchor = *submaps[si]
+                    .nodes
+                    .iter()
+                    .min_by(|a, b| near_to(a).total_cmp(&near_to(b)))
+                    .expect("a submap has a scan");
+                let information =
+                    closure_information(&hessian(field, points, m.pose), found.spread, m.pose.theta);
+                accepted.push(Edge {
+                    from: anchor,
+                    to: k,
+                    measurement: self.nodes[anchor].pose.between(&m.pose),
+                    information,
+                    robust: true,
+                });
+            }
+        }
+        let n = accepted.len();
+        self.edges.extend(accepted);
+        n
     }
 }
 
@@ -638,6 +786,31 @@ fn odometry_information(delta: &Pose2) -> nalgebra::Matrix3<f64> {
         1.0 / (st * st),
         1.0 / (sr * sr),
     ))
+}
+
+/// A chain edge's information no better than a few millimetres and a few hundredths of a
+/// degree, `(Λ⁻¹ + S)⁻¹` (a match's Hessian alone would claim far more, and its errors from
+/// scan to scan are not independent).
+fn floored(info: &nalgebra::Matrix3<f64>) -> nalgebra::Matrix3<f64> {
+    let floor = diagonal(1e-5, 1e-5, 1e-6);
+    let m = (nalgebra::Matrix3::identity() + floor * info)
+        .try_inverse()
+        .map_or_else(|| diagonal(1e5, 1e5, 1e6), |inv| info * inv);
+    (m + m.transpose()) / 2.0
+}
+
+/// A loop closure's information in its edge's frame: as sure of the position as the match's
+/// spread allows (a corridor's closure pins little) in the direction its Hessian pins best,
+/// less in the others in proportion (along a corridor, as little as the conditioning gate
+/// lets through); about a degree in heading.
+fn closure_information(h: &nalgebra::Matrix3<f64>, spread: f64, theta: f64) -> nalgebra::Matrix3<f64> {
+    let best = 1.0 / spread.max(0.03).powi(2);
+    let xy = h.fixed_view::<2, 2>(0, 0).into_owned();
+    let strongest = xy.symmetric_eigenvalues().max();
+    let shape = if strongest > 0.0 { xy / strongest } else { nalgebra::Matrix2::identity() };
+    let mut world = diagonal(0.0, 0.0, 4000.0);
+    world.fixed_view_mut::<2, 2>(0, 0).copy_from(&(shape * best));
+    in_frame(&world, theta)
 }
 
 /// A poor match `m` may be the odometry's failure, not the scan's (a turn on the spot it
@@ -681,6 +854,34 @@ fn translation_conditioning(h: &nalgebra::Matrix3<f64>) -> f64 {
 mod tests {
     use super::*;
     use nalgebra::Matrix3;
+
+    #[test]
+    fn a_chain_edge_is_never_surer_than_its_floor() {
+        let huge = floored(&diagonal(1e12, 1e12, 1e12));
+        assert!((huge - diagonal(1e5, 1e5, 1e6)).abs().max() < 1.0, "{huge}");
+        // Far below the floor, unchanged (within a part in 10⁴).
+        let small = floored(&diagonal(10.0, 20.0, 30.0));
+        assert!((small - diagonal(10.0, 20.0, 30.0)).abs().max() < 0.01, "{small}");
+        // Symmetric, and a weak direction stays weak.
+        let corridor = floored(&Matrix3::new(1e6, 1e6 - 1.0, 0.0, 1e6 - 1.0, 1e6, 0.0, 0.0, 0.0, 5.0));
+        assert_eq!(corridor, corridor.transpose());
+        let along = nalgebra::Vector3::new(1.0, -1.0, 0.0).normalize();
+        assert!(along.dot(&(corridor * along)) < 1.5, "{corridor}");
+    }
+
+    #[test]
+    fn a_closure_is_as_sure_as_its_spread_where_its_scan_pins_best() {
+        // A corridor along world x, the robot facing along it: pinned across.
+        let h = Matrix3::new(2.0, 0.0, 0.0, 0.0, 200.0, 0.0, 0.0, 0.0, 9.0);
+        let info = closure_information(&h, 0.1, 0.0);
+        assert!((info[(1, 1)] - 100.0).abs() < 1e-9 && (info[(0, 0)] - 1.0).abs() < 1e-9, "{info}");
+        assert_eq!(info[(2, 2)], 4000.0);
+        // Facing across it (up world y), the same in the robot's frame is turned.
+        let turned = closure_information(&h, 0.1, std::f64::consts::FRAC_PI_2);
+        assert!((turned[(0, 0)] - 100.0).abs() < 1e-9 && (turned[(1, 1)] - 1.0).abs() < 1e-9, "{turned}");
+        // A spread under 3 cm claims no more than 3 cm.
+        assert!((closure_information(&h, 0.001, 0.0)[(1, 1)] - 1.0 / 0.0009).abs() < 1e-6);
+    }
 
     #[test]
     fn conditioning_is_one_for_a_corner_and_near_zero_for_a_corridor() {

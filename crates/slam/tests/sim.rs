@@ -45,8 +45,19 @@ fn map_odometry(
     perfect: bool,
     odometry: impl Fn(f64, Pose2) -> Pose2,
 ) -> (Mapper, Vec<Stamped>, Vec<Stamped>) {
+    map_options(records, every, perfect, odometry, MapperOptions::default())
+}
+
+/// As [`map_odometry`], with these options (the laser's mounting set).
+fn map_options(
+    records: &[Record],
+    every: usize,
+    perfect: bool,
+    odometry: impl Fn(f64, Pose2) -> Pose2,
+    options: MapperOptions,
+) -> (Mapper, Vec<Stamped>, Vec<Stamped>) {
     let start = records[0].time.as_secs_f64();
-    let options = MapperOptions { laser: Pose2::new(0.13, 0.0, 0.0), ..MapperOptions::default() };
+    let options = MapperOptions { laser: Pose2::new(0.13, 0.0, 0.0), ..options };
     let mut odom = Pose2::default();
     let mut truth_now = Pose2::default();
     let mut mapper = Mapper::new(options);
@@ -159,4 +170,50 @@ fn an_odometry_that_misses_a_turn_is_recovered() {
     );
     assert!(mapper.stats().recoveries >= 1, "{:?}", mapper.stats());
     assert!(slam.rmse < 0.1 && dead.rmse > 0.4, "SLAM {:.3} m, odometry {:.3} m", slam.rmse, dead.rmse);
+}
+
+/// The final search closes what the online one did not: here the online search is kept from
+/// finding anything (no scan is far enough back for it), so only the final search can close the
+/// lap, against the submaps of the lap's start.
+#[test]
+fn a_loop_the_online_search_missed_is_closed_at_the_end() {
+    let records = lap_of_seed_test3();
+    let blind = MapperOptions { loop_min_gap: usize::MAX, ..MapperOptions::default() };
+    // An odometry that turns 0.1° a second more than the robot does.
+    let drift = |t: f64, p: Pose2| {
+        let a = 0.1f64.to_radians() * t;
+        let (s, c) = a.sin_cos();
+        Pose2::new(c * p.x - s * p.y, s * p.x + c * p.y, p.theta + a)
+    };
+    let run = |final_closures| {
+        let options = MapperOptions { final_closures, ..blind.clone() };
+        let (mapper, truth, odo) = map_options(&records, 2, false, drift, options);
+        let (slam, _) = errors(&mapper, &truth, &odo);
+        (slam, mapper.stats().clone())
+    };
+    let (open, open_stats) = run(false);
+    let (closed, stats) = run(true);
+    println!(
+        "seed-test3, one lap, no online closures: ATE {:.3} m without the final search, {:.3} m with it ({} submaps, {} closures accepted, {} rejected)",
+        open.rmse, closed.rmse, stats.submaps, stats.final_accepted, stats.final_rejected
+    );
+    assert_eq!((open_stats.loops_accepted, stats.loops_accepted), (0, 0));
+    assert!(stats.final_accepted > 0 && stats.submaps > 1, "{stats:?}");
+    // The submaps cut the path into stretches of at most `submap_travel`, in order.
+    let (mapper, _, _) = map_options(&records, 2, false, drift, blind.clone());
+    let submaps = mapper.submaps();
+    assert_eq!(submaps.len(), stats.submaps);
+    for pair in submaps.windows(2) {
+        assert!(pair[0].travel.1 < pair[1].travel.0 && pair[0].nodes.last() < pair[1].nodes.first());
+    }
+    for s in &submaps {
+        assert!(s.travel.1 - s.travel.0 < blind.submap_travel && s.nodes.contains(&s.anchor), "{s:?}");
+        assert!(s.nodes.windows(2).all(|w| w[0] < w[1]) && s.nodes.len() <= 2 * blind.loop_map_scans + 1);
+    }
+    assert!(
+        closed.rmse < 0.7 * open.rmse,
+        "{:.3} m with the final search, {:.3} m without",
+        closed.rmse,
+        open.rmse
+    );
 }

@@ -48,6 +48,13 @@ pub struct MapArgs {
     /// prediction where the scans cannot: featureless or glass-walled corridors)
     #[arg(long)]
     no_odometry_calibration: bool,
+    /// Skip the final search: when the log ends, every key scan half a metre apart is matched
+    /// against the submaps (8 m stretches of path) of the other passes near it, and the
+    /// closures found are added before the last optimisation (on by default: it finds the
+    /// closures the online search, one wide search at a time while the map was still bent,
+    /// missed)
+    #[arg(long)]
+    no_final_closures: bool,
     /// Also write DIR/timings.csv: the wall time each scan took, with the graph's size then
     /// (the curve of time per scan as the graph grows)
     #[arg(long)]
@@ -122,6 +129,7 @@ impl MapArgs {
             local_scans: self.local_scans.max(1),
             loop_score: self.loop_score,
             calibrate_odometry: !self.no_odometry_calibration,
+            final_closures: !self.no_final_closures,
             ..MapperOptions::default()
         };
         let mut mapper = Mapper::new(options);
@@ -182,6 +190,12 @@ impl MapArgs {
             map.geometry.width,
             map.geometry.height
         );
+        if mapper.options().final_closures {
+            println!(
+                "final search against {} submaps: {} closures accepted, {} rejected",
+                s.submaps, s.final_accepted, s.final_rejected
+            );
+        }
         if mapper.options().calibrate_odometry {
             let c = mapper.calibration();
             let (turn, drift) = c.turn();
