@@ -692,19 +692,17 @@ impl Mapper {
         let o = self.options.clone();
         let submaps = self.submaps();
         self.stats.submaps = submaps.len();
-        // The fields of the latest submaps used (consecutive scans ask for the same ones).
-        let mut fields: std::collections::VecDeque<(usize, LikelihoodField, LikelihoodField)> =
-            std::collections::VecDeque::new();
-        let mut accepted = Vec::new();
+        // Which scans to match against which submaps: each swept key scan against the two
+        // nearest submaps (by their nearest scan) of other passes.
+        let mut pairs: Vec<(usize, usize)> = Vec::new();
         let mut last = f64::MIN;
-        for &k in &self.keys.clone() {
+        for &k in &self.keys {
             let node = &self.nodes[k];
             if node.travel - last < o.loop_search_every || node.points.len() < 20 {
                 continue;
             }
             last = node.travel;
             let me = node.pose;
-            // The two nearest submaps of other passes, by their nearest scan.
             let mut near: Vec<(f64, usize)> = submaps
                 .iter()
                 .enumerate()
@@ -722,24 +720,26 @@ impl Mapper {
                 })
                 .collect();
             near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            for &(_, si) in near.iter().take(2) {
-                if !fields.iter().any(|(i, _, _)| *i == si) {
-                    let (map, seen) = self.world_map(&submaps[si].nodes);
-                    let margin = o.final_window.linear + 1.0;
-                    let fine = LikelihoodField::new(&map, o.resolution, o.sigma, margin).with_unknown(&seen);
-                    let coarse = fine.max_pooled(4);
-                    if fields.len() >= 8 {
-                        fields.pop_front();
-                    }
-                    fields.push_back((si, fine, coarse));
-                }
-                let (_, field, coarse) = fields.iter().find(|(i, _, _)| *i == si).expect("just added");
+            pairs.extend(near.iter().take(2).map(|&(_, si)| (si, k)));
+        }
+        // Submap by submap: each field is built once, and only one is held at a time (the
+        // graph does not move until all are matched, so the order changes nothing).
+        pairs.sort_unstable();
+        let mut accepted = Vec::new();
+        for group in pairs.chunk_by(|a, b| a.0 == b.0) {
+            let submap = &submaps[group[0].0];
+            let (map, seen) = self.world_map(&submap.nodes);
+            let margin = o.final_window.linear + 1.0;
+            let field = LikelihoodField::new(&map, o.resolution, o.sigma, margin).with_unknown(&seen);
+            let coarse = field.max_pooled(4);
+            for &(_, k) in group {
                 let points = &self.nodes[k].points;
-                let found = correlative(field, coarse, points, me, o.final_window, 8);
-                let m = refine(field, points, found.pose, found.pose, weak_prior(points.len()), 20);
+                let found = correlative(&field, &coarse, points, self.nodes[k].pose, o.final_window, 8);
+                let m = refine(&field, points, found.pose, found.pose, weak_prior(points.len()), 20);
+                let h = hessian(&field, points, m.pose);
                 if m.score < o.loop_score
                     || found.spread > o.loop_max_spread
-                    || translation_conditioning(&hessian(field, points, m.pose)) < o.loop_min_conditioning
+                    || translation_conditioning(&h) < o.loop_min_conditioning
                 {
                     self.stats.final_rejected += 1;
                     continue;
@@ -751,18 +751,16 @@ impl Mapper {
                     let p = self.nodes[*j].pose;
                     (p.x - m.pose.x).hypot(p.y - m.pose.y)
                 };
-                let anchor = *submaps[si]
+                let from = *submap
                     .nodes
                     .iter()
                     .min_by(|a, b| near_to(a).total_cmp(&near_to(b)))
                     .expect("a submap has a scan");
-                let information =
-                    closure_information(&hessian(field, points, m.pose), found.spread, m.pose.theta);
                 accepted.push(Edge {
-                    from: anchor,
+                    from,
                     to: k,
-                    measurement: self.nodes[anchor].pose.between(&m.pose),
-                    information,
+                    measurement: self.nodes[from].pose.between(&m.pose),
+                    information: closure_information(&h, found.spread, m.pose.theta),
                     robust: true,
                 });
             }
