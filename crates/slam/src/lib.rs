@@ -35,5 +35,6 @@ pub mod matcher;
 pub mod occupancy;
 pub mod quantize;
 pub mod raster;
+pub mod uncertainty;
 
 pub use mapper::{Mapper, MapperOptions, MapperStats, Submap};

@@ -6,6 +6,7 @@ use crate::calibration::OdometryCalibration;
 use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::LikelihoodField;
 use crate::matcher::{Match, Window, correlative, hessian, refine, weak_prior};
+use crate::uncertainty::{Adjacency, Drift};
 
 /// Options, with defaults that suit 2-D laser logs of buildings.
 #[derive(Clone, Debug, PartialEq)]
@@ -49,8 +50,14 @@ pub struct MapperOptions {
     /// ... and at least this far back along the path travelled, metres (a revisit, not the
     /// corridor just driven).
     pub loop_min_travel: f64,
-    /// The search window of a loop closure.
+    /// The widest search window of a loop closure: the window is three standard deviations
+    /// of the candidate's pose relative to the scan's ([`crate::uncertainty`]), within this
+    /// and [`loop_window_min`](Self::loop_window_min).
     pub loop_window: Window,
+    /// The narrowest.
+    pub loop_window_min: Window,
+    /// The front end's drift, for the loop-closure window.
+    pub drift: Drift,
     /// A loop closure is accepted when its match scores at least this (0–1).
     pub loop_score: f64,
     /// Key scans each side of a loop candidate that make its map, at most ...
@@ -58,7 +65,8 @@ pub struct MapperOptions {
     /// ... spread over up to this much travel each side, metres.
     pub loop_map_travel: f64,
     /// A loop closure is rejected when the translations scoring nearly as well as its best
-    /// spread wider than this (standard deviation, metres): the match is ambiguous.
+    /// spread wider than this (standard deviation, metres), or than a quarter of its window:
+    /// the match is ambiguous.
     pub loop_max_spread: f64,
     /// ... or when its match's translational information in the weakest direction is less
     /// than this fraction of the strongest (a featureless corridor).
@@ -97,6 +105,8 @@ impl Default for MapperOptions {
             loop_min_gap: 40,
             loop_min_travel: 10.0,
             loop_window: Window { linear: 1.2, angular: 0.45 },
+            loop_window_min: Window { linear: 0.3, angular: 0.1 },
+            drift: Drift::default(),
             loop_score: 0.55,
             loop_map_scans: 8,
             loop_map_travel: 4.0,
@@ -185,6 +195,8 @@ pub struct Mapper {
     calibration: OdometryCalibration,
     /// The latest scans' [`ScanGeometry`], by node.
     geometries: std::collections::VecDeque<(usize, std::sync::Arc<ScanGeometry>)>,
+    /// The graph's edges by node, for the uncertainty between two poses.
+    adjacency: Adjacency,
 }
 
 /// A line segment's two ends.
@@ -523,7 +535,7 @@ impl Mapper {
         }
         let measured = self.nodes[k - 1].pose.between(&pose);
         self.calibration.observe(&delta, &measured, pinned.0, pinned.1);
-        self.edges.push(Edge { from: k - 1, to: k, measurement: measured, information: info, robust: false });
+        self.push_edge(Edge { from: k - 1, to: k, measurement: measured, information: info, robust: false });
         let travel = self.nodes[k - 1].travel + delta.x.hypot(delta.y) + 0.2 * delta.theta.abs();
         self.nodes.push(Node { time, pose, odom, points, scan: scan.clone(), travel });
         let last_key = self.nodes[*self.keys.last().expect("the first scan is a key")].odom;
@@ -534,6 +546,27 @@ impl Mapper {
         }
         self.since_loop += 1;
         self.try_loop_closure();
+    }
+
+    fn push_edge(&mut self, edge: Edge) {
+        self.adjacency.add(&edge, &self.options.drift);
+        self.edges.push(edge);
+    }
+
+    /// The search window between scans `j` and `k`: three standard deviations of one relative
+    /// to the other, within the options' bounds.
+    fn loop_window(&self, j: usize, k: usize) -> Window {
+        let (lo, hi) = (self.options.loop_window_min, self.options.loop_window);
+        match self.adjacency.between(j, k) {
+            Some(u) => {
+                let (sp, sh) = u.sigma();
+                Window {
+                    linear: (3.0 * sp).clamp(lo.linear, hi.linear),
+                    angular: (3.0 * sh).clamp(lo.angular, hi.angular),
+                }
+            }
+            None => hi,
+        }
     }
 
     fn try_loop_closure(&mut self) {
@@ -601,20 +634,23 @@ impl Mapper {
         if map.len() < 50 {
             return;
         }
+        let window = self.loop_window(j, k);
         let field =
-            LikelihoodField::new(&map, o.resolution, o.sigma, o.loop_window.linear + 1.0).with_unknown(&seen);
+            LikelihoodField::new(&map, o.resolution, o.sigma, window.linear + 1.0).with_unknown(&seen);
         let coarse = field.max_pooled(4);
         let points = &self.nodes[k].points;
-        let found = correlative(&field, &coarse, points, me, o.loop_window, 8);
+        let found = correlative(&field, &coarse, points, me, window, 8);
         let m = refine(&field, points, found.pose, found.pose, weak_prior(points.len()), 20);
         // An ambiguous match (poses far apart score nearly as well: a featureless corridor,
         // a row of identical doors) would assert a place it cannot tell: not a closure.
         // ... and so is one whose scan pins one direction far less than the other (the
         // weakest translational information under a fiftieth of the strongest: only a
         // corridor's side walls, none across it, on the map's known part).
-        // (The Hessian only for a match that passed the cheaper tests.)
+        // The spread is measured within the window, so a narrow window asks for a narrower
+        // spread: a quarter of the window at most. (The Hessian only for a match that passed
+        // the cheaper tests.)
         if m.score < o.loop_score
-            || found.spread > o.loop_max_spread
+            || found.spread > o.loop_max_spread.min(window.linear / 4.0)
             || translation_conditioning(&hessian(&field, points, m.pose)) < o.loop_min_conditioning
         {
             self.stats.loops_rejected += 1;
@@ -625,7 +661,7 @@ impl Mapper {
         // The edge: scan k seen from scan j, through the closure's pose of k.
         let measurement = self.nodes[j].pose.between(&m.pose);
         let information = closure_information(&hessian(&field, points, m.pose), found.spread, m.pose.theta);
-        self.edges.push(Edge { from: j, to: k, measurement, information, robust: true });
+        self.push_edge(Edge { from: j, to: k, measurement, information, robust: true });
         let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
         optimize(&mut poses, &self.edges, 3, 3.0);
         self.stats.optimizations += 1;
