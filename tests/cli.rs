@@ -480,6 +480,14 @@ fn eval_relations_gives_the_reference_scripts_numbers() {
             assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "{key}.{stat}: {a} vs {b}");
         }
     }
+    // 23 of the 118 touch a time another relation's lies within 10 ms of (the scans' clock
+    // is 10 ms): scored apart too.
+    assert_eq!(ours["unambiguous"]["relations_matched"], 95);
+    let (text_out, _) = ok(&["eval", "relations", &rel, &tum]);
+    assert!(
+        text_out.contains("unambiguous: 95 of the 118 have no other relation time within 0.01 s"),
+        "{text_out}"
+    );
 }
 
 /// A temporary folder holding `s.mcap`: `seconds` of `rfidbot sim seed-test1`.

@@ -121,6 +121,38 @@ pub struct RelationsScore {
     pub rot_sq: MeanStd,
     /// The paper's ε: mean squared translation (m²) + mean squared rotation (rad²).
     pub epsilon: f64,
+    /// The matched relations neither of whose ends has another relation time within twice the
+    /// tolerance: a pose there cannot be either of two relation poses. (Where a log's clock
+    /// is coarser than the relations', two relation times a few milliseconds apart may both
+    /// match one scan; the relations then disagree with each other, and every trajectory
+    /// pays for it.)
+    pub unambiguous: Subset,
+}
+
+/// The score of a subset of the relations.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Subset {
+    /// Relations in it that matched.
+    pub matched: usize,
+    /// |translation error|, m.
+    pub trans: MeanStd,
+    /// |rotation error|, degrees.
+    pub rot: MeanStd,
+}
+
+/// The relation times that have another, different relation time within `window` seconds,
+/// sorted.
+fn crowded_times(rels: &[Relation], window: f64) -> Vec<f64> {
+    let mut times: Vec<f64> = rels.iter().flat_map(|r| [r.0, r.1]).collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    (0..times.len())
+        .filter(|&i| {
+            (i > 0 && times[i] - times[i - 1] <= window)
+                || (i + 1 < times.len() && times[i + 1] - times[i] <= window)
+        })
+        .map(|i| times[i])
+        .collect()
 }
 
 /// Scores a trajectory against relations.
@@ -128,6 +160,9 @@ pub fn relations(rels: &[Relation], traj: &[Stamped], tolerance: f64) -> Relatio
     let mut trans = Vec::new();
     let mut rot = Vec::new();
     let mut rot_rad_sq = Vec::new();
+    let crowded = crowded_times(rels, 2.0 * tolerance);
+    let is_crowded = |t: f64| crowded.binary_search_by(|c| c.total_cmp(&t)).is_ok();
+    let (mut clear_trans, mut clear_rot) = (Vec::new(), Vec::new());
     for &(t1, t2, x, y, yaw) in rels {
         let (Some(p1), Some(p2)) = (lookup(traj, t1, tolerance), lookup(traj, t2, tolerance)) else {
             continue;
@@ -140,6 +175,10 @@ pub fn relations(rels: &[Relation], traj: &[Stamped], tolerance: f64) -> Relatio
         trans.push(et);
         rot.push(er.to_degrees());
         rot_rad_sq.push(er * er);
+        if !is_crowded(t1) && !is_crowded(t2) {
+            clear_trans.push(et);
+            clear_rot.push(er.to_degrees());
+        }
     }
     let sq = |v: &[f64]| v.iter().map(|a| a * a).collect::<Vec<_>>();
     let ts = mean_std(&sq(&trans));
@@ -151,6 +190,11 @@ pub fn relations(rels: &[Relation], traj: &[Stamped], tolerance: f64) -> Relatio
         rot: mean_std(&rot),
         rot_sq: mean_std(&sq(&rot)),
         epsilon: ts.mean + mean_std(&rot_rad_sq).mean,
+        unambiguous: Subset {
+            matched: clear_trans.len(),
+            trans: mean_std(&clear_trans),
+            rot: mean_std(&clear_rot),
+        },
     }
 }
 
@@ -238,6 +282,22 @@ mod tests {
         // A tolerance too tight matches nothing.
         let shifted: Vec<Stamped> = traj.iter().map(|p| (p.0 + 0.01, p.1, p.2, p.3)).collect();
         assert_eq!(relations(&rels, &shifted, 0.005).matched, 0);
+    }
+
+    #[test]
+    fn relations_whose_ends_one_pose_could_be_either_are_scored_apart() {
+        let traj: Vec<Stamped> = (0..10).map(|i| (i as f64, i as f64 * 0.5, 0.0, 0.0)).collect();
+        // Two relation times 4 ms apart, 0.3 m apart: one pose matches both (tolerance 5 ms),
+        // so one of the two relations ending there must be off by 0.3 m.
+        let rels = vec![(0.0, 3.0, 1.5, 0.0, 0.0), (1.0, 3.004, 1.3, 0.0, 0.0), (4.0, 6.0, 1.0, 0.0, 0.0)];
+        let r = relations(&rels, &traj, 0.005);
+        assert_eq!(r.matched, 3);
+        assert!((r.trans.mean - 0.1).abs() < 1e-9, "{r:?}");
+        assert_eq!(r.unambiguous.matched, 1);
+        assert!(r.unambiguous.trans.mean < 1e-12, "{r:?}");
+        // With a tolerance under half the gap, nothing is crowded (and the 3.004 end matches nothing).
+        let tight = relations(&rels, &traj, 0.001);
+        assert_eq!((tight.matched, tight.unambiguous.matched), (2, 2));
     }
 
     #[test]

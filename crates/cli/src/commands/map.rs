@@ -314,7 +314,9 @@ impl EvalRelationsArgs {
             let ms = |m: eval::MeanStd| serde_json::json!({"mean": m.mean, "std": m.std});
             let v = serde_json::json!({"relations_total": r.total, "relations_matched": r.matched,
                 "abs_trans_m": ms(r.trans), "sqr_trans_m2": ms(r.trans_sq), "abs_rot_deg": ms(r.rot),
-                "sqr_rot_deg2": ms(r.rot_sq), "epsilon": r.epsilon});
+                "sqr_rot_deg2": ms(r.rot_sq), "epsilon": r.epsilon,
+                "unambiguous": {"relations_matched": r.unambiguous.matched,
+                    "abs_trans_m": ms(r.unambiguous.trans), "abs_rot_deg": ms(r.unambiguous.rot)}});
             println!("{}", serde_json::to_string_pretty(&v)?);
         } else {
             println!("relations matched: {}/{} (tolerance {} s)", r.matched, r.total, self.tolerance);
@@ -322,6 +324,17 @@ impl EvalRelationsArgs {
             println!("rotational error:    {:.4} +- {:.4} deg", r.rot.mean, r.rot.std);
             println!("squared translation: {:.5} +- {:.5} m^2", r.trans_sq.mean, r.trans_sq.std);
             println!("squared rotation:    {:.4} +- {:.4} deg^2", r.rot_sq.mean, r.rot_sq.std);
+            let u = &r.unambiguous;
+            println!(
+                "unambiguous: {} of the {} have no other relation time within {} s of either end (a pose there could be either): {:.4} +- {:.4} m, {:.4} +- {:.4} deg",
+                u.matched,
+                r.matched,
+                2.0 * self.tolerance,
+                u.trans.mean,
+                u.trans.std,
+                u.rot.mean,
+                u.rot.std
+            );
         }
         if r.matched == 0 {
             bail!("no relation matched a pose of {} within {} s", self.trajectory.display(), self.tolerance);
