@@ -649,18 +649,17 @@ impl Mapper {
         // The spread is measured within the window, so a narrow window asks for a narrower
         // spread: a quarter of the window at most. (The Hessian only for a match that passed
         // the cheaper tests.)
-        if m.score < o.loop_score
-            || found.spread > o.loop_max_spread.min(window.linear / 4.0)
-            || translation_conditioning(&hessian(&field, points, m.pose)) < o.loop_min_conditioning
-        {
+        let h = (m.score >= o.loop_score && found.spread <= o.loop_max_spread.min(window.linear / 4.0))
+            .then(|| hessian(&field, points, m.pose));
+        let Some(h) = h.filter(|h| translation_conditioning(h) >= o.loop_min_conditioning) else {
             self.stats.loops_rejected += 1;
             return;
-        }
+        };
         self.stats.loops_accepted += 1;
         self.since_loop = 0;
         // The edge: scan k seen from scan j, through the closure's pose of k.
         let measurement = self.nodes[j].pose.between(&m.pose);
-        let information = closure_information(&hessian(&field, points, m.pose), found.spread, m.pose.theta);
+        let information = closure_information(&h, found.spread, m.pose.theta);
         self.push_edge(Edge { from: j, to: k, measurement, information, robust: true });
         let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
         optimize(&mut poses, &self.edges, 3, 3.0);
@@ -772,14 +771,12 @@ impl Mapper {
                 let points = &self.nodes[k].points;
                 let found = correlative(&field, &coarse, points, self.nodes[k].pose, o.final_window, 8);
                 let m = refine(&field, points, found.pose, found.pose, weak_prior(points.len()), 20);
-                let h = hessian(&field, points, m.pose);
-                if m.score < o.loop_score
-                    || found.spread > o.loop_max_spread
-                    || translation_conditioning(&h) < o.loop_min_conditioning
-                {
+                let h = (m.score >= o.loop_score && found.spread <= o.loop_max_spread)
+                    .then(|| hessian(&field, points, m.pose));
+                let Some(h) = h.filter(|h| translation_conditioning(h) >= o.loop_min_conditioning) else {
                     self.stats.final_rejected += 1;
                     continue;
-                }
+                };
                 self.stats.final_accepted += 1;
                 // Measured from the submap's scan nearest the match: the submap's part the
                 // scan overlaps most, and the shortest lever should the submap bend.

@@ -28,6 +28,12 @@ fn lap_of_seed_test3() -> Vec<Record> {
     records
 }
 
+/// The records of the first `seconds`.
+fn first_seconds(records: Vec<Record>, seconds: f64) -> Vec<Record> {
+    let start = records[0].time.as_secs_f64();
+    records.into_iter().take_while(|r| r.time.as_secs_f64() - start < seconds).collect()
+}
+
 /// Maps every other scan (5 Hz); returns the mapper, the truth and the odometry at each.
 fn map(records: &[Record]) -> (Mapper, Vec<Stamped>, Vec<Stamped>) {
     map_with(records, 2, false)
@@ -120,10 +126,7 @@ fn a_lap_of_seed_test3_is_mapped_deterministically() {
 /// 15 m (and 4 % short along each corridor of a lap).
 #[test]
 fn perfect_odometry_stays_perfect_along_corridors() {
-    let records = lap_of_seed_test3();
-    let start = records[0].time.as_secs_f64();
-    let first: Vec<Record> =
-        records.into_iter().take_while(|r| r.time.as_secs_f64() - start < 60.0).collect();
+    let first = first_seconds(lap_of_seed_test3(), 60.0);
     let (mapper, truth, _) = map_with(&first, 1, true);
     let worst = mapper
         .nodes()
@@ -144,10 +147,8 @@ fn perfect_odometry_stays_perfect_along_corridors() {
 /// the map stays right.
 #[test]
 fn an_odometry_that_misses_a_turn_is_recovered() {
-    let records = lap_of_seed_test3();
-    let start = records[0].time.as_secs_f64();
-    let first: Vec<Record> =
-        records.into_iter().take_while(|r| r.time.as_secs_f64() - start < 90.0).collect();
+    let first = first_seconds(lap_of_seed_test3(), 90.0);
+    let start = first[0].time.as_secs_f64();
     // From 20 s on, the odometry turned 1.2 rad more, about where it then was.
     let at = first
         .iter()
