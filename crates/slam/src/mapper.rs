@@ -147,12 +147,12 @@ pub struct MapperStats {
 }
 
 /// A stretch of the path (about [`MapperOptions::submap_travel`] metres of it) whose key
-/// scans make one map, anchored at its middle scan: what the final closures match against.
+/// scans make one map at their current poses: what the final closures match against.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Submap {
     /// The key scans it is made of (at most `2 × loop_map_scans + 1`, evenly spread).
     pub nodes: Vec<usize>,
-    /// The scan its closures are measured from.
+    /// Its middle scan (a closure is measured from the member nearest the scan it matched).
     pub anchor: usize,
     /// The travel at its first and last scan, metres.
     pub travel: (f64, f64),
