@@ -156,6 +156,14 @@ impl MapArgs {
             }
             bar.inc(1);
         }
+        // The final search and optimisation take a while on long logs: say so.
+        bar.set_style(ProgressStyle::with_template("{spinner} {msg}").expect("a valid template"));
+        bar.set_message(if mapper.options().final_closures {
+            "searching the submaps of other passes for closures, optimising the graph"
+        } else {
+            "optimising the graph"
+        });
+        bar.enable_steady_tick(std::time::Duration::from_millis(120));
         mapper.finish();
         bar.finish_and_clear();
         let elapsed = started.elapsed().as_secs_f64();
