@@ -639,27 +639,18 @@ impl Mapper {
             LikelihoodField::new(&map, o.resolution, o.sigma, window.linear + 1.0).with_unknown(&seen);
         let coarse = field.max_pooled(4);
         let points = &self.nodes[k].points;
-        let found = correlative(&field, &coarse, points, me, window, 8);
-        let m = refine(&field, points, found.pose, found.pose, weak_prior(points.len()), 20);
-        // An ambiguous match (poses far apart score nearly as well: a featureless corridor,
-        // a row of identical doors) would assert a place it cannot tell: not a closure.
-        // ... and so is one whose scan pins one direction far less than the other (the
-        // weakest translational information under a fiftieth of the strongest: only a
-        // corridor's side walls, none across it, on the map's known part).
         // The spread is measured within the window, so a narrow window asks for a narrower
-        // spread: a quarter of the window at most. (The Hessian only for a match that passed
-        // the cheaper tests.)
-        let h = (m.score >= o.loop_score && found.spread <= o.loop_max_spread.min(window.linear / 4.0))
-            .then(|| hessian(&field, points, m.pose));
-        let Some(h) = h.filter(|h| translation_conditioning(h) >= o.loop_min_conditioning) else {
+        // spread: a quarter of the window at most.
+        let max_spread = o.loop_max_spread.min(window.linear / 4.0);
+        let Some((pose, information)) = closure_match(&field, &coarse, points, me, window, max_spread, &o)
+        else {
             self.stats.loops_rejected += 1;
             return;
         };
         self.stats.loops_accepted += 1;
         self.since_loop = 0;
         // The edge: scan k seen from scan j, through the closure's pose of k.
-        let measurement = self.nodes[j].pose.between(&m.pose);
-        let information = closure_information(&h, found.spread, m.pose.theta);
+        let measurement = self.nodes[j].pose.between(&pose);
         self.push_edge(Edge { from: j, to: k, measurement, information, robust: true });
         let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
         optimize(&mut poses, &self.edges, 3, 3.0);
@@ -769,11 +760,10 @@ impl Mapper {
             let coarse = field.max_pooled(4);
             for &(_, k) in group {
                 let points = &self.nodes[k].points;
-                let found = correlative(&field, &coarse, points, self.nodes[k].pose, o.final_window, 8);
-                let m = refine(&field, points, found.pose, found.pose, weak_prior(points.len()), 20);
-                let h = (m.score >= o.loop_score && found.spread <= o.loop_max_spread)
-                    .then(|| hessian(&field, points, m.pose));
-                let Some(h) = h.filter(|h| translation_conditioning(h) >= o.loop_min_conditioning) else {
+                let guess = self.nodes[k].pose;
+                let Some((pose, information)) =
+                    closure_match(&field, &coarse, points, guess, o.final_window, o.loop_max_spread, &o)
+                else {
                     self.stats.final_rejected += 1;
                     continue;
                 };
@@ -782,7 +772,7 @@ impl Mapper {
                 // scan overlaps most, and the shortest lever should the submap bend.
                 let near_to = |j: &usize| {
                     let p = self.nodes[*j].pose;
-                    (p.x - m.pose.x).hypot(p.y - m.pose.y)
+                    (p.x - pose.x).hypot(p.y - pose.y)
                 };
                 let from = *submap
                     .nodes
@@ -792,8 +782,8 @@ impl Mapper {
                 accepted.push(Edge {
                     from,
                     to: k,
-                    measurement: self.nodes[from].pose.between(&m.pose),
-                    information: closure_information(&h, found.spread, m.pose.theta),
+                    measurement: self.nodes[from].pose.between(&pose),
+                    information,
                     robust: true,
                 });
             }
@@ -817,6 +807,33 @@ fn odometry_information(delta: &Pose2) -> nalgebra::Matrix3<f64> {
         1.0 / (st * st),
         1.0 / (sr * sr),
     ))
+}
+
+/// A loop-closure match of `points` about `guess` in `window` against `field`: the correlative
+/// search, its refinement, and the gates. An ambiguous match (poses far apart score nearly as
+/// well, a spread over `max_spread`: a featureless corridor, a row of identical doors) would
+/// assert a place it cannot tell: not a closure; nor is one that scores under the loop score,
+/// or whose scan pins one direction far less than the other (the weakest translational
+/// information under [`MapperOptions::loop_min_conditioning`] of the strongest: only a
+/// corridor's side walls on the map's known part). Returns the matched pose and the edge's
+/// information. (The Hessian only for a match that passed the cheaper tests.)
+fn closure_match(
+    field: &LikelihoodField,
+    coarse: &LikelihoodField,
+    points: &[[f64; 2]],
+    guess: Pose2,
+    window: Window,
+    max_spread: f64,
+    o: &MapperOptions,
+) -> Option<(Pose2, nalgebra::Matrix3<f64>)> {
+    let found = correlative(field, coarse, points, guess, window, 8);
+    let m = refine(field, points, found.pose, found.pose, weak_prior(points.len()), 20);
+    if m.score < o.loop_score || found.spread > max_spread {
+        return None;
+    }
+    let h = hessian(field, points, m.pose);
+    (translation_conditioning(&h) >= o.loop_min_conditioning)
+        .then(|| (m.pose, closure_information(&h, found.spread, m.pose.theta)))
 }
 
 /// A chain edge's information no better than a few millimetres and a few hundredths of a
