@@ -1,5 +1,14 @@
 //! World ↔ cell conversion.
 
+/// `x.floor() as i64`, without the call into libm that `f64::floor` compiles to on x86-64
+/// before SSE4.1 (the baseline target): the same value for every input, NaN (0) and the
+/// infinities (saturated) included. Grid lookups do this for every laser point.
+#[inline]
+pub fn floor_index(x: f64) -> i64 {
+    let t = x as i64;
+    t.saturating_sub(i64::from((t as f64) > x))
+}
+
 /// Where a grid lies in the world: cell size, size in cells, and the world position of the
 /// lower-left corner of cell (0, 0). The grid is axis-aligned (map_server's origin yaw is
 /// kept in [`crate::MapYaml`] but must be 0 to be used here).
@@ -20,9 +29,12 @@ pub struct GridGeometry {
 impl GridGeometry {
     /// The cell containing world point `(x, y)`, if it is on the grid.
     pub fn cell_of(&self, x: f64, y: f64) -> Option<(usize, usize)> {
-        let c = ((x - self.origin_x) / self.resolution).floor();
-        let r = ((y - self.origin_y) / self.resolution).floor();
-        (c >= 0.0 && r >= 0.0 && (c as usize) < self.width && (r as usize) < self.height)
+        let (fx, fy) = ((x - self.origin_x) / self.resolution, (y - self.origin_y) / self.resolution);
+        if fx.is_nan() || fy.is_nan() {
+            return None;
+        }
+        let (c, r) = (floor_index(fx), floor_index(fy));
+        (c >= 0 && r >= 0 && (c as u64) < self.width as u64 && (r as u64) < self.height as u64)
             .then_some((c as usize, r as usize))
     }
 
@@ -71,5 +83,27 @@ mod tests {
         let (x, y) = g.center_of(10, 20);
         assert_eq!(g.cell_of(x, y), Some((10, 20)));
         assert!((x - (-0.475)).abs() < 1e-12 && (y - 3.025).abs() < 1e-12);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn floor_index_is_floor_for_every_float(x in proptest::num::f64::ANY) {
+            proptest::prop_assert_eq!(floor_index(x), x.floor() as i64);
+        }
+
+        #[test]
+        fn floor_index_is_floor_near_integers(i in -1_000_000i64..1_000_000, e in -1e-9f64..1e-9) {
+            let x = i as f64 + e;
+            proptest::prop_assert_eq!(floor_index(x), x.floor() as i64);
+        }
+
+        #[test]
+        fn cell_of_is_the_floored_cell(x in proptest::num::f64::ANY, y in -10.0f64..10.0) {
+            let g = GridGeometry { resolution: 0.05, width: 300, height: 200, origin_x: -5.0, origin_y: -4.0 };
+            let (c, r) = (((x + 5.0) / 0.05).floor(), ((y + 4.0) / 0.05).floor());
+            let expected = (c >= 0.0 && r >= 0.0 && (c as usize) < 300 && (r as usize) < 200)
+                .then_some((c as usize, r as usize));
+            proptest::prop_assert_eq!(g.cell_of(x, y), expected);
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! A likelihood field: for each cell, how likely a laser endpoint is there, `exp(−d²/2σ²)`
 //! of the distance `d` to the nearest map point; sampled bilinearly with its gradient.
 
-use rfidbot_gridmap::GridGeometry;
+use rfidbot_gridmap::{GridGeometry, floor_index};
 
 /// The field.
 #[derive(Clone, Debug)]
@@ -39,8 +39,8 @@ impl LikelihoodField {
         let reach = (3.0 * sigma / resolution).ceil() as i64;
         let mut d2 = vec![f64::INFINITY; width * height];
         for p in points {
-            let cx = ((p[0] - origin_x) / resolution).floor() as i64;
-            let cy = ((p[1] - origin_y) / resolution).floor() as i64;
+            let cx = floor_index((p[0] - origin_x) / resolution);
+            let cy = floor_index((p[1] - origin_y) / resolution);
             for dy in -reach..=reach {
                 let y = cy + dy;
                 if y < 0 || y >= height as i64 {
@@ -123,10 +123,7 @@ impl LikelihoodField {
     /// The value nearest a world point.
     pub fn nearest(&self, x: f64, y: f64) -> f32 {
         let g = &self.geometry;
-        self.cell(
-            ((x - g.origin_x) / g.resolution).floor() as i64,
-            ((y - g.origin_y) / g.resolution).floor() as i64,
-        )
+        self.cell(floor_index((x - g.origin_x) / g.resolution), floor_index((y - g.origin_y) / g.resolution))
     }
 
     /// The bilinearly interpolated value and its gradient (per metre) at a world point; `None`
@@ -135,7 +132,7 @@ impl LikelihoodField {
         let g = &self.geometry;
         let fx = (x - g.origin_x) / g.resolution - 0.5;
         let fy = (y - g.origin_y) / g.resolution - 0.5;
-        let (x0, y0) = (fx.floor() as i64, fy.floor() as i64);
+        let (x0, y0) = (floor_index(fx), floor_index(fy));
         let known = [(x0, y0), (x0 + 1, y0), (x0, y0 + 1), (x0 + 1, y0 + 1)]
             .iter()
             .all(|&(a, b)| self.cell(a, b) >= 0.0);
@@ -147,9 +144,8 @@ impl LikelihoodField {
         let g = &self.geometry;
         let fx = (x - g.origin_x) / g.resolution - 0.5;
         let fy = (y - g.origin_y) / g.resolution - 0.5;
-        let (x0, y0) = (fx.floor(), fy.floor());
-        let (tx, ty) = (fx - x0, fy - y0);
-        let (x0, y0) = (x0 as i64, y0 as i64);
+        let (x0, y0) = (floor_index(fx), floor_index(fy));
+        let (tx, ty) = (fx - x0 as f64, fy - y0 as f64);
         let v00 = f64::from(self.cell(x0, y0));
         let v10 = f64::from(self.cell(x0 + 1, y0));
         let v01 = f64::from(self.cell(x0, y0 + 1));

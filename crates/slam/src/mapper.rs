@@ -1,5 +1,6 @@
 //! The SLAM front end and back end together: scans in, optimised poses out.
 
+use rfidbot_gridmap::floor_index;
 use rfidbot_msgs::{LaserScan, Pose2, Time};
 
 use crate::calibration::OdometryCalibration;
@@ -265,7 +266,7 @@ impl Mapper {
             }
             let (r, angle) = (f64::from(r), scan.angle(i));
             let p = o.laser.compose(&Pose2::new(r * angle.cos(), r * angle.sin(), 0.0));
-            let key = ((p.x / o.resolution).floor() as i64, (p.y / o.resolution).floor() as i64);
+            let key = (floor_index(p.x / o.resolution), floor_index(p.y / o.resolution));
             if seen.insert(key) {
                 out.push([p.x, p.y]);
             }
@@ -378,7 +379,7 @@ impl Mapper {
     /// as one point (their mean) per half cell.
     fn world_map(&mut self, nodes: &[usize]) -> (Vec<[f64; 2]>, Vec<Segment>) {
         let half = self.options.resolution / 2.0;
-        let mut keyed: Vec<((i64, i64), [f64; 2])> = Vec::new();
+        let mut walls: Vec<[f64; 2]> = Vec::new();
         let mut seen = Vec::new();
         for &i in nodes {
             let g = self.geometry(i);
@@ -386,23 +387,22 @@ impl Mapper {
             let (s, c) = pose.theta.sin_cos();
             let world = |p: &[f64; 2]| [pose.x + c * p[0] - s * p[1], pose.y + s * p[0] + c * p[1]];
             seen.extend(g.seen.iter().map(|(a, b)| (world(a), world(b))));
-            keyed.extend(g.walls.iter().map(|p| {
-                let w = world(p);
-                (((w[0] / half).floor() as i64, (w[1] / half).floor() as i64), w)
-            }));
+            walls.extend(g.walls.iter().map(world));
         }
-        keyed.sort_by_key(|(k, _)| *k);
+        // Each half cell's points, in the order they came (so the sums are the same however the
+        // sort works): the cell packed into one key, ties broken by the point's index.
+        let offset = |v: f64| (floor_index(v / half).clamp(-(1 << 31), (1 << 31) - 1) + (1 << 31)) as u64;
+        let mut order: Vec<(u64, u32)> =
+            walls.iter().enumerate().map(|(i, w)| (offset(w[0]) << 32 | offset(w[1]), i as u32)).collect();
+        order.sort_unstable();
         let mut points = Vec::new();
-        let mut i = 0;
-        while i < keyed.len() {
-            let key = keyed[i].0;
-            let (mut sx, mut sy, mut count) = (0.0, 0.0, 0.0);
-            while i < keyed.len() && keyed[i].0 == key {
-                sx += keyed[i].1[0];
-                sy += keyed[i].1[1];
-                count += 1.0;
-                i += 1;
+        for group in order.chunk_by(|a, b| a.0 == b.0) {
+            let (mut sx, mut sy) = (0.0, 0.0);
+            for &(_, i) in group {
+                sx += walls[i as usize][0];
+                sy += walls[i as usize][1];
             }
+            let count = group.len() as f64;
             points.push([sx / count, sy / count]);
         }
         (points, seen)

@@ -4,6 +4,8 @@
 
 use rfidbot_msgs::{Pose2, normalize_angle};
 
+use rfidbot_gridmap::floor_index;
+
 use crate::likelihood::LikelihoodField;
 
 /// Where to search around a guess.
@@ -108,8 +110,8 @@ fn cells_of(field: &LikelihoodField, rotated: &[[f64; 2]], x: f64, y: f64, out: 
     out.clear();
     out.extend(rotated.iter().map(|p| {
         (
-            ((x + p[0] - g.origin_x) / g.resolution).floor() as i64,
-            ((y + p[1] - g.origin_y) / g.resolution).floor() as i64,
+            floor_index((x + p[0] - g.origin_x) / g.resolution),
+            floor_index((y + p[1] - g.origin_y) / g.resolution),
         )
     }));
 }
