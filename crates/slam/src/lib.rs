@@ -6,7 +6,8 @@
 //!    extrapolation of the previous motion: scans may be seconds and a metre apart), the
 //!    odometry corrected by what [`calibration`] has learnt of its errors.
 //! 2. Match the scan against a likelihood field of the recent key scans (the local map; a
-//!    value the map cannot vouch for is unknown, see [`likelihood`]): a correlative search
+//!    value the map cannot vouch for is unknown, see [`likelihood`]; key scans are inserted
+//!    into it as they come, and it is rebuilt every few or when the graph moves): a correlative search
 //!    over a window, coarse then fine ([`matcher`]), then Gauss–Newton on the interpolated
 //!    field weighed against the odometry's information. A poor match is searched again over
 //!    every heading, in case the odometry failed.
@@ -30,6 +31,7 @@ pub mod distance;
 pub mod eval;
 pub mod graph;
 pub mod likelihood;
+mod local_field;
 pub mod mapper;
 pub mod matcher;
 pub mod occupancy;

@@ -3,6 +3,9 @@
 
 use rfidbot_gridmap::{GridGeometry, floor_index};
 
+/// The value of a cell the map cannot vouch for (scores skip it).
+const UNKNOWN: f32 = -1.0;
+
 /// The field.
 #[derive(Clone, Debug)]
 pub struct LikelihoodField {
@@ -20,6 +23,17 @@ impl LikelihoodField {
     /// The field of `points` (world frame) with spread `sigma` (metres), over their bounding box
     /// plus `margin`.
     pub fn new(points: &[[f64; 2]], resolution: f64, sigma: f64, margin: f64) -> LikelihoodField {
+        Self::with_distances(points, resolution, sigma, margin).0
+    }
+
+    /// [`new`](Self::new), and the squared distance from each cell's centre to the nearest
+    /// point (infinite beyond the field's reach).
+    pub(crate) fn with_distances(
+        points: &[[f64; 2]],
+        resolution: f64,
+        sigma: f64,
+        margin: f64,
+    ) -> (LikelihoodField, Vec<f64>) {
         let (mut minx, mut miny, mut maxx, mut maxy) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
         for p in points {
             minx = minx.min(p[0]);
@@ -35,34 +49,61 @@ impl LikelihoodField {
         let width = (((maxx + margin) - origin_x) / resolution).ceil() as usize + 1;
         let height = (((maxy + margin) - origin_y) / resolution).ceil() as usize + 1;
         let geometry = GridGeometry { resolution, width, height, origin_x, origin_y };
-        // Distance to the nearest point, by brushing each point's neighbourhood.
         let reach = (3.0 * sigma / resolution).ceil() as i64;
+        let k = 1.0 / (2.0 * sigma * sigma);
+        let field = LikelihoodField {
+            geometry,
+            values: Vec::new(),
+            unknown: 0.0,
+            k,
+            reach: reach as f64 * resolution,
+        };
+        // Distance to the nearest point, by brushing each point's neighbourhood.
         let mut d2 = vec![f64::INFINITY; width * height];
         for p in points {
-            let cx = floor_index((p[0] - origin_x) / resolution);
-            let cy = floor_index((p[1] - origin_y) / resolution);
-            for dy in -reach..=reach {
-                let y = cy + dy;
-                if y < 0 || y >= height as i64 {
+            field.brush(&mut d2, *p, |_| {});
+        }
+        let values = d2.iter().map(|&d| field.value_at(d)).collect();
+        (LikelihoodField { values, ..field }, d2)
+    }
+
+    /// The cells within reach of `p` whose squared distance `p` shortens, shortened;
+    /// `changed` is told each one's index.
+    pub(crate) fn brush(&self, d2: &mut [f64], p: [f64; 2], mut changed: impl FnMut(usize)) {
+        let g = &self.geometry;
+        let reach = self.reach_cells();
+        let cx = floor_index((p[0] - g.origin_x) / g.resolution);
+        let cy = floor_index((p[1] - g.origin_y) / g.resolution);
+        for dy in -reach..=reach {
+            let y = cy + dy;
+            if y < 0 || y >= g.height as i64 {
+                continue;
+            }
+            for dx in -reach..=reach {
+                let x = cx + dx;
+                if x < 0 || x >= g.width as i64 {
                     continue;
                 }
-                for dx in -reach..=reach {
-                    let x = cx + dx;
-                    if x < 0 || x >= width as i64 {
-                        continue;
-                    }
-                    let (wx, wy) = geometry.center_of(x as usize, y as usize);
-                    let dd = (wx - p[0]).powi(2) + (wy - p[1]).powi(2);
-                    let i = y as usize * width + x as usize;
-                    if dd < d2[i] {
-                        d2[i] = dd;
-                    }
+                let (wx, wy) = g.center_of(x as usize, y as usize);
+                let dd = (wx - p[0]).powi(2) + (wy - p[1]).powi(2);
+                let i = y as usize * g.width + x as usize;
+                if dd < d2[i] {
+                    d2[i] = dd;
+                    changed(i);
                 }
             }
         }
-        let k = 1.0 / (2.0 * sigma * sigma);
-        let values = d2.iter().map(|&d| if d.is_finite() { (-(d * k)).exp() as f32 } else { 0.0 }).collect();
-        LikelihoodField { geometry, values, unknown: 0.0, k, reach: reach as f64 * resolution }
+    }
+
+    /// How far a point's influence reaches, in cells.
+    pub(crate) fn reach_cells(&self) -> i64 {
+        (self.reach / self.geometry.resolution).round() as i64
+    }
+
+    /// A cell's value (before unknown space is marked) from its squared distance to the
+    /// nearest point.
+    pub(crate) fn value_at(&self, d2: f64) -> f32 {
+        if d2.is_finite() { (-(d2 * self.k)).exp() as f32 } else { 0.0 }
     }
 
     /// The value at cell `(x, y)` (the unknown value off the grid).
@@ -81,43 +122,75 @@ impl LikelihoodField {
     /// pulled back towards where the map is (along a corridor, every scan a little: the map
     /// shrinks). `rays` are segments known to be seen: the beams of the map's scans (laser
     /// position, end) and the walls between their ends.
-    pub fn with_unknown(mut self, rays: &[([f64; 2], [f64; 2])]) -> LikelihoodField {
-        let unknown = -1.0f32;
+    pub fn with_unknown(self, rays: &[([f64; 2], [f64; 2])]) -> LikelihoodField {
+        self.with_unknown_mask(rays).0
+    }
+
+    /// [`with_unknown`](Self::with_unknown), and which cells the rays saw.
+    pub(crate) fn with_unknown_mask(mut self, rays: &[([f64; 2], [f64; 2])]) -> (LikelihoodField, Vec<bool>) {
         let g = self.geometry;
         let mut seen = vec![false; g.len()];
         for (a, b) in rays {
-            let (Some((x0, y0)), Some((x1, y1))) = (g.cell_of(a[0], a[1]), g.cell_of(b[0], b[1])) else {
-                continue;
-            };
-            let (x1, y1) = (x1 as i64, y1 as i64);
-            crate::raster::line(x0 as i64, y0 as i64, x1, y1, |x, y| {
-                seen[y as usize * g.width + x as usize] = true;
-                if x == x1 && y == y1 {
-                    // The endpoint's neighbours: the wall's surface on both sides of the hit.
-                    for (ex, ey) in [(-1, 0), (1, 0), (0, -1), (0, 1)] {
-                        let (nx, ny) = (x + ex, y + ey);
-                        if nx >= 0 && ny >= 0 && (nx as usize) < g.width && (ny as usize) < g.height {
-                            seen[ny as usize * g.width + nx as usize] = true;
-                        }
+            self.see(&mut seen, *a, *b, |_| {});
+        }
+        let unseen: Vec<bool> = seen.iter().map(|s| !s).collect();
+        let to_unseen = crate::distance::chamfer(&unseen, g.width, g.height, self.unseen_cap());
+        let mut values = std::mem::take(&mut self.values);
+        for ((v, s), du) in values.iter_mut().zip(&seen).zip(&to_unseen) {
+            *v = self.vouched(*v, *s, *du);
+        }
+        self.values = values;
+        self.unknown = UNKNOWN;
+        (self, seen)
+    }
+
+    /// Marks the cells of the segment `a`–`b` seen (and the endpoint's four neighbours: the
+    /// wall's surface on both sides of the hit), unless an end is off the grid; `newly` is
+    /// told the index of each cell that was not seen before.
+    pub(crate) fn see(&self, seen: &mut [bool], a: [f64; 2], b: [f64; 2], mut newly: impl FnMut(usize)) {
+        let g = self.geometry;
+        let (Some((x0, y0)), Some((x1, y1))) = (g.cell_of(a[0], a[1]), g.cell_of(b[0], b[1])) else {
+            return;
+        };
+        let (x1, y1) = (x1 as i64, y1 as i64);
+        let mut mark = |i: usize| {
+            if !seen[i] {
+                seen[i] = true;
+                newly(i);
+            }
+        };
+        crate::raster::line(x0 as i64, y0 as i64, x1, y1, |x, y| {
+            mark(y as usize * g.width + x as usize);
+            if x == x1 && y == y1 {
+                for (ex, ey) in [(-1, 0), (1, 0), (0, -1), (0, 1)] {
+                    let (nx, ny) = (x + ex, y + ey);
+                    if nx >= 0 && ny >= 0 && (nx as usize) < g.width && (ny as usize) < g.height {
+                        mark(ny as usize * g.width + nx as usize);
                     }
                 }
-            });
-        }
-        // Distance to the nearest unseen cell, less half a cell (a point in it may lie that
-        // much nearer than its centre).
-        let unseen: Vec<bool> = seen.iter().map(|s| !s).collect();
-        let step = crate::distance::STEP;
-        let cap = ((self.reach / g.resolution).ceil() as u32 + 2) * step;
-        let to_unseen = crate::distance::chamfer(&unseen, g.width, g.height, cap);
-        for ((v, s), du) in self.values.iter_mut().zip(&seen).zip(&to_unseen) {
-            let du = (f64::from(*du) / f64::from(step) - 0.5) * g.resolution;
-            let d = if *v > 0.0 { (-f64::from(*v).ln() / self.k).sqrt() } else { self.reach };
-            if !*s || du < d {
-                *v = unknown;
             }
-        }
-        self.unknown = unknown;
-        self
+        });
+    }
+
+    /// The cap of the distance to unseen space, in [`crate::distance::STEP`]s: as far as
+    /// an unseen cell can matter.
+    pub(crate) fn unseen_cap(&self) -> u32 {
+        ((self.reach / self.geometry.resolution).ceil() as u32 + 2) * crate::distance::STEP
+    }
+
+    /// A cell's value `v` as the map can vouch for it: unknown unless the cell was seen and
+    /// no unseen cell (`du` steps away; a point in it may lie half a cell nearer than its
+    /// centre) is nearer than the nearest map point.
+    pub(crate) fn vouched(&self, v: f32, seen: bool, du: u32) -> f32 {
+        let res = self.geometry.resolution;
+        let du = (f64::from(du) / f64::from(crate::distance::STEP) - 0.5) * res;
+        let d = if v > 0.0 { (-f64::from(v).ln() / self.k).sqrt() } else { self.reach };
+        if !seen || du < d { UNKNOWN } else { v }
+    }
+
+    /// The values, row by row (row 0 at the bottom), to change.
+    pub(crate) fn values_mut(&mut self) -> &mut [f32] {
+        &mut self.values
     }
 
     /// The value nearest a world point.

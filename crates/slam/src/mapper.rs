@@ -6,6 +6,7 @@ use rfidbot_msgs::{LaserScan, Pose2, Time};
 use crate::calibration::OdometryCalibration;
 use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::LikelihoodField;
+use crate::local_field::{LocalField, Segment};
 use crate::matcher::{Match, Window, correlative, hessian, refine, weak_prior};
 use crate::uncertainty::{Adjacency, Drift};
 
@@ -27,6 +28,10 @@ pub struct MapperOptions {
     pub min_range: f64,
     /// Scans in the local map a new scan is matched against: the latest key scans.
     pub local_scans: usize,
+    /// Key scans are inserted into the local map as they come; once this many have been, it
+    /// is built again from the latest [`local_scans`](Self::local_scans) (and whenever the
+    /// graph moves): it holds the latest `local_scans` to `local_scans + local_rebuild`.
+    pub local_rebuild: usize,
     /// A scan is a key scan (it joins the local map) when the robot has moved this far
     /// (metres) or turned this much (radians) since the last one: a motion filter, so that a
     /// dense log (10 scans a second) matches against a map spanning metres, not centimetres,
@@ -97,6 +102,7 @@ impl Default for MapperOptions {
             range_margin: 0.03,
             min_range: 0.1,
             local_scans: 15,
+            local_rebuild: 5,
             key_motion: Window { linear: 0.1, angular: 0.05 },
             calibrate_odometry: true,
             recovery_score: 0.8,
@@ -200,9 +206,6 @@ pub struct Mapper {
     adjacency: Adjacency,
 }
 
-/// A line segment's two ends.
-type Segment = ([f64; 2], [f64; 2]);
-
 /// What a scan contributes to a likelihood field, in the robot frame.
 #[derive(Clone, Debug, Default)]
 struct ScanGeometry {
@@ -212,15 +215,16 @@ struct ScanGeometry {
     walls: Vec<[f64; 2]>,
 }
 
-/// The fields of the local map, and what they were built from.
+/// The local map's field, and what it holds.
 #[derive(Clone, Debug)]
 struct LocalMap {
+    /// The key scans up to this one (not included) are in it ...
     keys: usize,
+    /// ... at the poses of this generation of the graph ...
     generation: u64,
-    /// Enough points to match against.
-    usable: bool,
-    fine: LikelihoodField,
-    coarse: LikelihoodField,
+    /// ... this many of them inserted since it was built.
+    inserted: usize,
+    field: LocalField,
 }
 
 impl Mapper {
@@ -447,26 +451,37 @@ impl Mapper {
         out
     }
 
-    /// Builds the local map's fields unless they are current; false when the map is too
-    /// small to match against.
+    /// Brings the local map up to date: the key scans since it was built are inserted, or,
+    /// when the graph has moved or [`MapperOptions::local_rebuild`] scans have been inserted,
+    /// it is built again from the latest [`MapperOptions::local_scans`]; false when the map is
+    /// too small to match against.
     fn local_map(&mut self) -> bool {
         let o = &self.options;
-        let current = |m: &LocalMap| m.keys == self.keys.len() && m.generation == self.generation;
-        if !self.local.as_ref().is_some_and(current) {
-            let from = self.keys.len().saturating_sub(o.local_scans);
-            let keys = &self.keys[from..];
-            let keys = keys.to_vec();
-            let (points, seen) = self.world_map(&keys);
+        let keys = self.keys.len();
+        let rebuild = match &self.local {
+            None => true,
+            Some(m) => m.generation != self.generation || m.inserted + (keys - m.keys) > o.local_rebuild,
+        };
+        if rebuild {
+            let from = keys.saturating_sub(o.local_scans);
+            let nodes = self.keys[from..].to_vec();
+            let (points, seen) = self.world_map(&nodes);
             let o = &self.options;
             // Margin for the search window; points past it land on unknown space anyway.
             let margin = o.window.linear + 3.0 * o.sigma;
-            let fine = LikelihoodField::new(&points, o.resolution, o.sigma, margin).with_unknown(&seen);
-            let coarse = fine.max_pooled(4);
-            let usable = points.len() >= 20;
-            self.local =
-                Some(LocalMap { keys: self.keys.len(), generation: self.generation, usable, fine, coarse });
+            let field = LocalField::build(&points, &seen, o.resolution, o.sigma, margin);
+            self.local = Some(LocalMap { keys, generation: self.generation, inserted: 0, field });
+        } else if let Some(m) = self.local.as_ref().filter(|m| m.keys < keys) {
+            let new = self.keys[m.keys..].to_vec();
+            for k in new {
+                let (points, seen) = self.world_map(&[k]);
+                let m = self.local.as_mut().expect("checked");
+                m.field.insert(&points, &seen);
+                m.inserted += 1;
+                m.keys += 1;
+            }
         }
-        self.local.as_ref().is_some_and(|m| m.usable)
+        self.local.as_ref().is_some_and(|m| m.field.points() >= 20)
     }
 
     /// Adds a scan taken at `time` with the odometry pose `odom`.
@@ -492,7 +507,7 @@ impl Mapper {
         if points.len() >= 10 && self.local_map() {
             let window = o.window.widened(&delta);
             let local = self.local.as_ref().expect("just built");
-            let (field, coarse) = (&local.fine, &local.coarse);
+            let (field, coarse) = (&local.field.fine, &local.field.coarse);
             let m = correlative(field, coarse, &points, guess, window, 6);
             let nominal = odometry_information(&delta);
             let mut h_odom = nominal;

@@ -1,0 +1,263 @@
+//! The local map's likelihood field, built from a set of scans and then extended one scan at a
+//! time: a new scan's points and rays go in, and only the tiles of the grid they changed are
+//! worked out again (which cells are unknown, the coarse field). A dense log adds a key scan
+//! every ten centimetres; rebuilding the whole field for each is most of the work of mapping
+//! it.
+//!
+//! What an insertion adds is what a rebuild from the same scans would hold, with two
+//! differences: a wall point is added only where no earlier point lies in its half cell (a
+//! rebuild averages them: the wall stays one point thick either way), and a point or ray
+//! off the grid is left out (a rebuild's grid would grow to take it).
+
+use rfidbot_gridmap::floor_index;
+
+use crate::distance::chamfer;
+use crate::likelihood::LikelihoodField;
+
+/// A line segment's two ends, world frame.
+pub(crate) type Segment = ([f64; 2], [f64; 2]);
+
+/// Tile edge, cells: the unit of work after an insertion (a multiple of the coarse factor).
+const TILE: usize = 16;
+
+/// The coarse field's cells are this many fine cells across.
+pub(crate) const COARSE: usize = 4;
+
+/// A likelihood field that takes more scans.
+#[derive(Clone, Debug)]
+pub(crate) struct LocalField {
+    /// The field matched against.
+    pub fine: LikelihoodField,
+    /// Its max-pooled version, for the coarse search.
+    pub coarse: LikelihoodField,
+    /// Squared distance from each cell's centre to the nearest point.
+    d2: Vec<f64>,
+    /// Cells some ray crossed.
+    seen: Vec<bool>,
+    /// Half cells holding a wall point, on a grid two cells wider than the field each side.
+    occupied: Vec<bool>,
+    /// The world half-cell index of `occupied`'s first column and row.
+    occupied_origin: (i64, i64),
+    occupied_width: usize,
+    /// Wall points in the field.
+    points: usize,
+}
+
+impl LocalField {
+    /// The field of wall points `points` (one per half cell) and the seen `rays`, as
+    /// [`LikelihoodField::new`] and [`LikelihoodField::with_unknown`] build it.
+    pub fn build(
+        points: &[[f64; 2]],
+        rays: &[Segment],
+        resolution: f64,
+        sigma: f64,
+        margin: f64,
+    ) -> LocalField {
+        let (field, d2) = LikelihoodField::with_distances(points, resolution, sigma, margin);
+        let (fine, seen) = field.with_unknown_mask(rays);
+        let coarse = fine.max_pooled(COARSE);
+        let g = fine.geometry;
+        let half = resolution / 2.0;
+        let occupied_origin = (floor_index(g.origin_x / half) - 4, floor_index(g.origin_y / half) - 4);
+        let occupied_width = 2 * g.width + 8;
+        let occupied = vec![false; occupied_width * (2 * g.height + 8)];
+        let mut out =
+            LocalField { fine, coarse, d2, seen, occupied, occupied_origin, occupied_width, points: 0 };
+        for p in points {
+            if let Some(i) = out.half_cell(*p) {
+                out.occupied[i] = true;
+            }
+        }
+        out.points = points.len();
+        out
+    }
+
+    /// Wall points in the field.
+    pub fn points(&self) -> usize {
+        self.points
+    }
+
+    /// The index in `occupied` of the half cell holding `p`, if it is on that grid.
+    fn half_cell(&self, p: [f64; 2]) -> Option<usize> {
+        let half = self.fine.geometry.resolution / 2.0;
+        let x = floor_index(p[0] / half) - self.occupied_origin.0;
+        let y = floor_index(p[1] / half) - self.occupied_origin.1;
+        let h = self.occupied.len() / self.occupied_width;
+        (x >= 0 && y >= 0 && (x as usize) < self.occupied_width && (y as usize) < h)
+            .then(|| y as usize * self.occupied_width + x as usize)
+    }
+
+    /// Adds a scan: its wall points (world frame, one per half cell) and its seen rays.
+    pub fn insert(&mut self, points: &[[f64; 2]], rays: &[Segment]) {
+        let g = self.fine.geometry;
+        let tiles_x = g.width.div_ceil(TILE);
+        let tiles_y = g.height.div_ceil(TILE);
+        let mut dirty = vec![false; tiles_x * tiles_y];
+        let tile_of = |i: usize| (i / g.width / TILE) * tiles_x + (i % g.width) / TILE;
+        let mut d2 = std::mem::take(&mut self.d2);
+        for p in points {
+            let on_grid = g.cell_of(p[0], p[1]).is_some();
+            let Some(h) = self.half_cell(*p).filter(|_| on_grid) else { continue };
+            if self.occupied[h] {
+                continue;
+            }
+            self.occupied[h] = true;
+            self.points += 1;
+            self.fine.brush(&mut d2, *p, |i| dirty[tile_of(i)] = true);
+        }
+        self.d2 = d2;
+        // A newly seen cell changes how far unseen space is, for cells up to the cap away.
+        let reach = (self.fine.unseen_cap() / crate::distance::STEP) as usize;
+        let mut seen = std::mem::take(&mut self.seen);
+        for (a, b) in rays {
+            self.fine.see(&mut seen, *a, *b, |i| {
+                let (x, y) = (i % g.width, i / g.width);
+                let (tx0, tx1) = (x.saturating_sub(reach) / TILE, ((x + reach) / TILE).min(tiles_x - 1));
+                let (ty0, ty1) = (y.saturating_sub(reach) / TILE, ((y + reach) / TILE).min(tiles_y - 1));
+                for ty in ty0..=ty1 {
+                    for tx in tx0..=tx1 {
+                        dirty[ty * tiles_x + tx] = true;
+                    }
+                }
+            });
+        }
+        self.seen = seen;
+        for (t, _) in dirty.iter().enumerate().filter(|(_, d)| **d) {
+            self.rework(t % tiles_x * TILE, t / tiles_x * TILE, reach);
+        }
+    }
+
+    /// Works out the values of the tile at cell `(x0, y0)` again, and its coarse cells.
+    fn rework(&mut self, x0: usize, y0: usize, reach: usize) {
+        let g = self.fine.geometry;
+        let (x1, y1) = ((x0 + TILE).min(g.width), (y0 + TILE).min(g.height));
+        // The distance to unseen space, over the tile and as far around it as can matter.
+        let (wx0, wy0) = (x0.saturating_sub(reach), y0.saturating_sub(reach));
+        let (wx1, wy1) = ((x1 + reach).min(g.width), (y1 + reach).min(g.height));
+        let ww = wx1 - wx0;
+        let mut unseen = Vec::with_capacity(ww * (wy1 - wy0));
+        for y in wy0..wy1 {
+            unseen.extend(self.seen[y * g.width + wx0..y * g.width + wx1].iter().map(|s| !s));
+        }
+        let to_unseen = chamfer(&unseen, ww, wy1 - wy0, self.fine.unseen_cap());
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let i = y * g.width + x;
+                let v = self.fine.value_at(self.d2[i]);
+                let du = to_unseen[(y - wy0) * ww + (x - wx0)];
+                let vouched = self.fine.vouched(v, self.seen[i], du);
+                self.fine.values_mut()[i] = vouched;
+            }
+        }
+        let cw = self.coarse.geometry.width;
+        for cy in y0 / COARSE..y1.div_ceil(COARSE) {
+            for cx in x0 / COARSE..x1.div_ceil(COARSE) {
+                let mut best = 0f32;
+                for y in cy * COARSE..((cy + 1) * COARSE).min(g.height) {
+                    for x in cx * COARSE..((cx + 1) * COARSE).min(g.width) {
+                        best = best.max(self.fine.cell(x as i64, y as i64));
+                    }
+                }
+                self.coarse.values_mut()[cy * cw + cx] = best;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A room's walls seen from `(x, y)`: points every half cell on the walls within 3 m
+    /// and the rays to them.
+    fn scan_from(x: f64, y: f64) -> (Vec<[f64; 2]>, Vec<Segment>) {
+        let mut points = Vec::new();
+        let mut rays = Vec::new();
+        let mut wall = |p: [f64; 2]| {
+            if (p[0] - x).hypot(p[1] - y) < 3.0 {
+                points.push(p);
+                rays.push(([x, y], p));
+            }
+        };
+        for i in 0..=160 {
+            let t = i as f64 * 0.025;
+            wall([t, 0.0]);
+            wall([t, 2.5]);
+            wall([0.0, t.min(2.5)]);
+            wall([4.0, t.min(2.5)]);
+        }
+        (points, rays)
+    }
+
+    /// Only the points whose half cell holds no earlier one: what an insertion keeps.
+    fn first_per_half_cell(scans: &[(Vec<[f64; 2]>, Vec<Segment>)]) -> Vec<[f64; 2]> {
+        let mut taken = std::collections::HashSet::new();
+        let mut out = Vec::new();
+        for (points, _) in scans {
+            for p in points {
+                if taken.insert((floor_index(p[0] / 0.025), floor_index(p[1] / 0.025))) {
+                    out.push(*p);
+                }
+            }
+        }
+        out
+    }
+
+    fn same(a: &LikelihoodField, b: &LikelihoodField) -> bool {
+        let g = a.geometry;
+        g == b.geometry
+            && (0..g.height as i64)
+                .all(|y| (0..g.width as i64).all(|x| a.cell(x, y).to_bits() == b.cell(x, y).to_bits()))
+    }
+
+    proptest! {
+        #[test]
+        fn inserting_scans_gives_the_field_built_from_them_all(
+            xs in proptest::collection::vec((0.3f64..3.7, 0.3f64..2.2), 2..5)
+        ) {
+            let scans: Vec<_> = xs.iter().map(|&(x, y)| scan_from(x, y)).collect();
+            let all_points = first_per_half_cell(&scans);
+            let all_rays: Vec<Segment> = scans.iter().flat_map(|s| s.1.clone()).collect();
+            // A grid large enough for every scan, so that nothing is left out.
+            let mut grid_points = all_points.clone();
+            grid_points.extend([[-0.5, -0.5], [4.5, 3.0]]);
+            let reference = LocalField::build(&grid_points, &all_rays, 0.05, 0.07, 0.5);
+            let mut first = grid_points[grid_points.len() - 2..].to_vec();
+            first.extend(first_per_half_cell(&scans[..1]));
+            let mut grown = LocalField::build(&first, &scans[0].1, 0.05, 0.07, 0.5);
+            for s in &scans[1..] {
+                grown.insert(&s.0, &s.1);
+            }
+            prop_assert!(same(&grown.fine, &reference.fine));
+            prop_assert!(same(&grown.coarse, &reference.coarse));
+            prop_assert_eq!(grown.points(), reference.points());
+        }
+    }
+
+    #[test]
+    fn a_point_in_an_occupied_half_cell_adds_nothing() {
+        let (points, rays) = scan_from(2.0, 1.2);
+        let mut field = LocalField::build(&points, &rays, 0.05, 0.07, 0.5);
+        let before = field.fine.clone();
+        let key = |p: &[f64; 2]| (floor_index(p[0] / 0.025), floor_index(p[1] / 0.025));
+        let nudged: Vec<[f64; 2]> = points
+            .iter()
+            .map(|p| [p[0] + 0.004, p[1] + 0.004])
+            .filter(|q| points.iter().any(|p| key(p) == key(q)))
+            .collect();
+        assert!(nudged.len() > points.len() / 2);
+        field.insert(&nudged, &rays);
+        assert!(same(&field.fine, &before));
+        assert_eq!(field.points(), points.len());
+    }
+
+    #[test]
+    fn what_lies_off_the_grid_is_left_out() {
+        let (points, rays) = scan_from(1.0, 1.2);
+        let mut field = LocalField::build(&points, &rays, 0.05, 0.07, 0.3);
+        let n = field.points();
+        field.insert(&[[40.0, 40.0], [-30.0, 1.0]], &[([1.0, 1.2], [40.0, 40.0])]);
+        assert_eq!(field.points(), n);
+    }
+}
