@@ -77,6 +77,12 @@ pub struct MapperOptions {
     /// ... or when its match's translational information in the weakest direction is less
     /// than this fraction of the strongest (a featureless corridor).
     pub loop_min_conditioning: f64,
+    /// A loop closure that lies within this of where the graph already has the scan (its
+    /// residual squared in its own standard deviations, χ²) joins the graph without
+    /// optimising it at once: it would barely move, and a dense log's repeated pass closes
+    /// dozens of such loops. The next closure that disagrees more, or the end, optimises
+    /// with it.
+    pub loop_settled: f64,
     /// Loop closures are searched for once per this much travel (metres; turning counts 0.2 m
     /// a radian).
     pub loop_search_every: f64,
@@ -120,6 +126,7 @@ impl Default for MapperOptions {
             loop_max_spread: 0.3,
             loop_min_conditioning: 0.02,
             loop_search_every: 0.5,
+            loop_settled: 1.0,
             wall_gap: 0.3,
             final_closures: true,
             submap_travel: 8.0,
@@ -139,6 +146,8 @@ pub struct MapperStats {
     pub loops_accepted: usize,
     /// Loop candidates tried and rejected.
     pub loops_rejected: usize,
+    /// Of the closures accepted, those that agreed with the graph (no optimisation then).
+    pub loops_settled: usize,
     /// Scans whose odometry was given up for a search over every heading.
     pub recoveries: usize,
     /// Key scans: those that joined the local map.
@@ -666,7 +675,16 @@ impl Mapper {
         self.since_loop = 0;
         // The edge: scan k seen from scan j, through the closure's pose of k.
         let measurement = self.nodes[j].pose.between(&pose);
+        // How far the closure is from where the graph already has scan k: squared, in its own
+        // standard deviations.
+        let r = self.nodes[k].pose.between(&pose);
+        let r = nalgebra::Vector3::new(r.x, r.y, r.theta);
+        let disagreement = r.dot(&(information * r));
         self.push_edge(Edge { from: j, to: k, measurement, information, robust: true });
+        if disagreement < o.loop_settled {
+            self.stats.loops_settled += 1;
+            return;
+        }
         let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
         optimize(&mut poses, &self.edges, 3, 3.0);
         self.stats.optimizations += 1;

@@ -8,12 +8,16 @@ use rfidbot_slam::eval::{Stamped, TrajectoryError, absolute_error};
 use rfidbot_slam::{Mapper, MapperOptions};
 
 fn lap_of_seed_test3() -> Vec<Record> {
+    laps_of_seed_test3(1)
+}
+
+fn laps_of_seed_test3(laps: u32) -> Vec<Record> {
     let world = World::load("seed-test3").unwrap();
     let route = world.route.clone().unwrap();
     let mut sim = Simulator::new(&world, SimConfig::default());
-    let mut follower = RouteFollower::new(RouteConfig::default(), route.waypoints, route.is_loop, 1);
+    let mut follower = RouteFollower::new(RouteConfig::default(), route.waypoints, route.is_loop, laps);
     let mut records = Vec::new();
-    let options = RunOptions { duration_s: 400.0, give_true_pose: true };
+    let options = RunOptions { duration_s: 400.0 * f64::from(laps), give_true_pose: true };
     run::<()>(
         &mut sim,
         &mut follower,
@@ -117,6 +121,27 @@ fn a_lap_of_seed_test3_is_mapped_deterministically() {
     let a: Vec<Pose2> = mapper.nodes().iter().map(|n| n.pose).collect();
     let b: Vec<Pose2> = again.nodes().iter().map(|n| n.pose).collect();
     assert_eq!(a, b);
+}
+
+/// On a second lap most closures agree with the graph (the first ones of the lap corrected
+/// it): they join it without an optimisation each, and the map is as good as when every
+/// closure optimises it.
+#[test]
+fn closures_that_agree_with_the_graph_do_not_optimise_it() {
+    let records = laps_of_seed_test3(2);
+    let (mapper, truth, odo) = map(&records);
+    let (slam, _) = errors(&mapper, &truth, &odo);
+    let always = MapperOptions { loop_settled: 0.0, ..MapperOptions::default() };
+    let (eager, _, _) = map_options(&records, 2, false, |_, p| p, always);
+    let (eager_slam, _) = errors(&eager, &truth, &odo);
+    let (s, e) = (mapper.stats(), eager.stats());
+    println!(
+        "seed-test3, two laps, optimising at every closure: ATE {:.3} m, {} optimisations; only at those that disagree: {:.3} m, {}",
+        eager_slam.rmse, e.optimizations, slam.rmse, s.optimizations
+    );
+    assert!(s.loops_settled > 0 && e.loops_settled == 0, "{s:?}");
+    assert!(s.optimizations + s.loops_settled / 2 < e.optimizations, "{s:?} {e:?}");
+    assert!(slam.rmse < 1.2 * eager_slam.rmse, "{:.3} m against {:.3} m", slam.rmse, eager_slam.rmse);
 }
 
 /// Given perfect odometry, matching scans along corridors must keep the distance driven: a
