@@ -74,22 +74,31 @@ impl LikelihoodField {
         let reach = self.reach_cells();
         let cx = floor_index((p[0] - g.origin_x) / g.resolution);
         let cy = floor_index((p[1] - g.origin_y) / g.resolution);
-        for dy in -reach..=reach {
-            let y = cy + dy;
-            if y < 0 || y >= g.height as i64 {
-                continue;
-            }
-            for dx in -reach..=reach {
-                let x = cx + dx;
-                if x < 0 || x >= g.width as i64 {
-                    continue;
-                }
-                let (wx, wy) = g.center_of(x as usize, y as usize);
-                let dd = (wx - p[0]).powi(2) + (wy - p[1]).powi(2);
-                let i = y as usize * g.width + x as usize;
-                if dd < d2[i] {
-                    d2[i] = dd;
-                    changed(i);
+        let (x0, x1) = ((cx - reach).max(0), (cx + reach).min(g.width as i64 - 1));
+        let (y0, y1) = ((cy - reach).max(0), (cy + reach).min(g.height as i64 - 1));
+        if x0 > x1 || y0 > y1 {
+            return;
+        }
+        // Squared offsets of the columns' and rows' centres, each worked out once.
+        let n = (x1 - x0 + 1) as usize;
+        let (mut near, mut far) = ([0.0f64; 64], Vec::new());
+        let columns: &mut [f64] = if n <= near.len() {
+            &mut near[..n]
+        } else {
+            far.resize(n, 0.0);
+            &mut far
+        };
+        for (i, c) in columns.iter_mut().enumerate() {
+            *c = (g.center_of(x0 as usize + i, 0).0 - p[0]).powi(2);
+        }
+        for y in y0..=y1 {
+            let dy2 = (g.center_of(0, y as usize).1 - p[1]).powi(2);
+            let row = y as usize * g.width + x0 as usize;
+            for (i, dx2) in columns.iter().enumerate() {
+                let dd = dx2 + dy2;
+                if dd < d2[row + i] {
+                    d2[row + i] = dd;
+                    changed(row + i);
                 }
             }
         }
