@@ -44,6 +44,12 @@ pub struct MapperOptions {
     /// wider window; when that scores far better, and at least this, the odometry's heading
     /// for the interval is given up.
     pub recovery_score: f64,
+    /// An interval whose odometry moved less than this (metres, radians) is matched by
+    /// Gauss–Newton from the prediction alone (its error cannot have taken it out of the
+    /// refinement's reach, about the field's spread); the correlative search runs only when
+    /// that fits worse than [`recovery_score`](Self::recovery_score). A dense log's scans,
+    /// centimetres apart, skip the search.
+    pub quick_motion: Window,
     /// Local search window around the odometry prediction when the robot stood still; it
     /// widens with the interval's motion (odometry errs in proportion to it).
     pub window: Window,
@@ -112,6 +118,7 @@ impl Default for MapperOptions {
             key_motion: Window { linear: 0.1, angular: 0.05 },
             calibrate_odometry: true,
             recovery_score: 0.8,
+            quick_motion: Window { linear: 0.1, angular: 0.05 },
             window: Window { linear: 0.3, angular: 0.2 },
             sigma: 0.07,
             loop_radius: 4.0,
@@ -148,6 +155,8 @@ pub struct MapperStats {
     pub loops_rejected: usize,
     /// Of the closures accepted, those that agreed with the graph (no optimisation then).
     pub loops_settled: usize,
+    /// Scans matched by refinement from the prediction alone ([`MapperOptions::quick_motion`]).
+    pub quick_matches: usize,
     /// Scans whose odometry was given up for a search over every heading.
     pub recoveries: usize,
     /// Key scans: those that joined the local map.
@@ -517,21 +526,34 @@ impl Mapper {
             let window = o.window.widened(&delta);
             let local = self.local.as_ref().expect("just built");
             let (field, coarse) = (&local.field.fine, &local.field.coarse);
-            let m = correlative(field, coarse, &points, guess, window, 6);
             let nominal = odometry_information(&delta);
             let mut h_odom = nominal;
             let dist = delta.x.hypot(delta.y);
-            let (m, anchor, recovered) =
-                match recover(field, coarse, &points, guess, window, &m, o.recovery_score) {
-                    Some((anchor, m)) => {
-                        self.stats.recoveries += 1;
-                        // The odometry's heading is not to be trusted for this interval.
-                        h_odom[(2, 2)] = weak_prior(points.len())[(2, 2)] * 10.0;
-                        (m, anchor, true)
-                    }
-                    None => (m, guess, false),
-                };
-            let m = refine(field, &points, m.pose, anchor, h_odom / 10.0, 15);
+            // A short interval's prediction is within the refinement's reach: refined from it
+            // alone, a good fit is the match. Otherwise (and when that fit is poor) search.
+            let quick = (dist < o.quick_motion.linear && delta.theta.abs() < o.quick_motion.angular)
+                .then(|| refine(field, &points, guess, guess, h_odom / 10.0, 15))
+                .filter(|m| m.score >= o.recovery_score);
+            let (m, recovered) = match quick {
+                Some(m) => {
+                    self.stats.quick_matches += 1;
+                    (m, false)
+                }
+                None => {
+                    let m = correlative(field, coarse, &points, guess, window, 6);
+                    let (m, anchor, recovered) =
+                        match recover(field, coarse, &points, guess, window, &m, o.recovery_score) {
+                            Some((anchor, m)) => {
+                                self.stats.recoveries += 1;
+                                // The odometry's heading is not to be trusted for this interval.
+                                h_odom[(2, 2)] = weak_prior(points.len())[(2, 2)] * 10.0;
+                                (m, anchor, true)
+                            }
+                            None => (m, guess, false),
+                        };
+                    (refine(field, &points, m.pose, anchor, h_odom / 10.0, 15), recovered)
+                }
+            };
             if m.score > 0.3 {
                 pose = m.pose;
                 let h_match = hessian(field, &points, m.pose) * 10.0;

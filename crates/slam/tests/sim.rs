@@ -5,6 +5,7 @@ use rfidbot_control::{RouteConfig, RouteFollower};
 use rfidbot_msgs::{Message, Pose2, Record, topics};
 use rfidbot_sim::{RunOptions, SimConfig, Simulator, World, run};
 use rfidbot_slam::eval::{Stamped, TrajectoryError, absolute_error};
+use rfidbot_slam::matcher::Window;
 use rfidbot_slam::{Mapper, MapperOptions};
 
 fn lap_of_seed_test3() -> Vec<Record> {
@@ -144,6 +145,26 @@ fn closures_that_agree_with_the_graph_do_not_optimise_it() {
     assert!(slam.rmse < 1.2 * eager_slam.rmse, "{:.3} m against {:.3} m", slam.rmse, eager_slam.rmse);
 }
 
+/// Scans 10 a second, centimetres apart: nearly all are matched by refinement from the
+/// prediction alone, and as well as by the full search.
+#[test]
+fn short_intervals_are_matched_without_the_search() {
+    let first = first_seconds(lap_of_seed_test3(), 60.0);
+    let (quick, truth, odo) = map_with(&first, 1, false);
+    let always =
+        MapperOptions { quick_motion: Window { linear: 0.0, angular: 0.0 }, ..MapperOptions::default() };
+    let (searched, _, _) = map_options(&first, 1, false, |_, p| p, always);
+    let ((q, _), (s, _)) = (errors(&quick, &truth, &odo), errors(&searched, &truth, &odo));
+    let stats = quick.stats();
+    println!(
+        "60 s at 10 Hz: ATE {:.3} m with {} of {} scans matched from the prediction, {:.3} m searching every one",
+        q.rmse, stats.quick_matches, stats.scans, s.rmse
+    );
+    assert!(stats.quick_matches > stats.scans * 8 / 10, "{stats:?}");
+    assert_eq!(searched.stats().quick_matches, 0);
+    assert!(q.rmse < 1.2 * s.rmse + 0.005, "{:.3} m against {:.3} m", q.rmse, s.rmse);
+}
+
 /// Given perfect odometry, matching scans along corridors must keep the distance driven: a
 /// matcher drawn towards where its map is densest, ends, or is seen from farthest (a wall
 /// first seen at the laser's 5.6 m limit looks nearer than it is) shrinks or stretches every
@@ -194,7 +215,8 @@ fn an_odometry_that_misses_a_turn_is_recovered() {
         dead.rmse,
         mapper.stats()
     );
-    assert!(mapper.stats().recoveries >= 1, "{:?}", mapper.stats());
+    // The slip's scan fails the refinement from the prediction and is searched.
+    assert!(mapper.stats().recoveries >= 1 && mapper.stats().quick_matches > 0, "{:?}", mapper.stats());
     assert!(slam.rmse < 0.1 && dead.rmse > 0.4, "SLAM {:.3} m, odometry {:.3} m", slam.rmse, dead.rmse);
 }
 

@@ -186,9 +186,10 @@ impl MapArgs {
         let s = mapper.stats();
         let span = scans.last().map_or(0.0, |l| l.0.secs_since(scans[0].0));
         println!(
-            "mapped {} scans ({} key scans, {:.0} s of log) in {elapsed:.2} s ({:.0}× real time): {} loop closures accepted ({} agreeing with the graph), {} rejected, {} weak matches, {} odometry failures recovered; map {}×{} cells",
+            "mapped {} scans ({} key scans, {} matched without a search, {:.0} s of log) in {elapsed:.2} s ({:.0}× real time): {} loop closures accepted ({} agreeing with the graph), {} rejected, {} weak matches, {} odometry failures recovered; map {}×{} cells",
             s.scans,
             s.key_scans,
+            s.quick_matches,
             span,
             span / elapsed.max(1e-9),
             s.loops_accepted,
