@@ -1,7 +1,7 @@
 //! The SLAM front end and back end together: scans in, optimised poses out.
 
 use rfidbot_gridmap::floor_index;
-use rfidbot_msgs::{LaserScan, Pose2, Time};
+use rfidbot_msgs::{LaserScan, Pose2, Time, normalize_angle};
 
 use crate::calibration::OdometryCalibration;
 use crate::graph::{Edge, diagonal, in_frame, optimize};
@@ -688,7 +688,8 @@ impl Mapper {
         // The spread is measured within the window, so a narrow window asks for a narrower
         // spread: a quarter of the window at most.
         let max_spread = o.loop_max_spread.min(window.linear / 4.0);
-        let Some((pose, information)) = closure_match(&field, &coarse, points, me, window, max_spread, &o)
+        let Some((pose, information)) =
+            closure_match(&field, &coarse, points, me, window, true, max_spread, &o)
         else {
             self.stats.loops_rejected += 1;
             return;
@@ -816,9 +817,16 @@ impl Mapper {
             for &(_, k) in group {
                 let points = &self.nodes[k].points;
                 let guess = self.nodes[k].pose;
-                let Some((pose, information)) =
-                    closure_match(&field, &coarse, points, guess, o.final_window, o.loop_max_spread, &o)
-                else {
+                let Some((pose, information)) = closure_match(
+                    &field,
+                    &coarse,
+                    points,
+                    guess,
+                    o.final_window,
+                    false,
+                    o.loop_max_spread,
+                    &o,
+                ) else {
                     self.stats.final_rejected += 1;
                     continue;
                 };
@@ -870,20 +878,30 @@ fn odometry_information(delta: &Pose2) -> nalgebra::Matrix3<f64> {
 /// assert a place it cannot tell: not a closure; nor is one that scores under the loop score,
 /// or whose scan pins one direction far less than the other (the weakest translational
 /// information under [`MapperOptions::loop_min_conditioning`] of the strongest: only a
-/// corridor's side walls on the map's known part). Returns the matched pose and the edge's
-/// information. (The Hessian only for a match that passed the cheaper tests.)
+/// corridor's side walls on the map's known part); nor, when the window is `bounded` by the
+/// graph's uncertainty, one outside it. Returns the matched pose and the edge's information.
+/// (The Hessian only for a match that passed the cheaper tests.)
+#[allow(clippy::too_many_arguments)]
 fn closure_match(
     field: &LikelihoodField,
     coarse: &LikelihoodField,
     points: &[[f64; 2]],
     guess: Pose2,
     window: Window,
+    bounded: bool,
     max_spread: f64,
     o: &MapperOptions,
 ) -> Option<(Pose2, nalgebra::Matrix3<f64>)> {
     let found = correlative(field, coarse, points, guess, window, 8);
     let m = refine(field, points, found.pose, found.pose, weak_prior(points.len()), 20);
-    if m.score < o.loop_score || found.spread > max_spread {
+    // The search's grid reaches a little past the window; when the window is the graph's
+    // uncertainty, a best match out there is farther than it allows: the top of a slope
+    // (along a corridor, towards where more of the scan overlaps the map), not a peak.
+    let outside = bounded
+        && ((m.pose.x - guess.x).abs() > window.linear
+            || (m.pose.y - guess.y).abs() > window.linear
+            || normalize_angle(m.pose.theta - guess.theta).abs() > window.angular);
+    if m.score < o.loop_score || found.spread > max_spread || outside {
         return None;
     }
     let h = hessian(field, points, m.pose);
@@ -970,6 +988,56 @@ mod tests {
         assert_eq!(corridor, corridor.transpose());
         let along = nalgebra::Vector3::new(1.0, -1.0, 0.0).normalize();
         assert!(along.dot(&(corridor * along)) < 1.5, "{corridor}");
+    }
+
+    /// Walls of an irregular room (every half cell), and the robot-frame view of them from `at`.
+    fn room_seen_from(at: Pose2) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+        let corners: [[f64; 2]; 7] =
+            [[0.0, 0.0], [6.0, 0.0], [6.0, 2.0], [4.0, 2.0], [4.0, 4.5], [0.0, 4.5], [0.0, 0.0]];
+        let mut walls = Vec::new();
+        for pair in corners.windows(2) {
+            let (a, b) = (pair[0], pair[1]);
+            let n = ((b[0] - a[0]).hypot(b[1] - a[1]) / 0.025).ceil() as usize;
+            walls.extend((0..n).map(|i| {
+                let t = i as f64 / n as f64;
+                [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+            }));
+        }
+        let inverse = at.inverse();
+        let seen = walls
+            .iter()
+            .step_by(2)
+            .enumerate()
+            .map(|(i, w)| {
+                // Range noise of about a centimetre, the same every run.
+                let jitter = 0.012 * (i as f64 * 2.7).sin();
+                let p = inverse.compose(&Pose2::new(w[0], w[1], 0.0));
+                let r = p.x.hypot(p.y);
+                [p.x * (1.0 + jitter / r), p.y * (1.0 + jitter / r)]
+            })
+            .collect();
+        (walls, seen)
+    }
+
+    #[test]
+    fn a_closure_beyond_its_window_is_rejected() {
+        let truth = Pose2::new(2.013, 1.537, 0.3);
+        let (walls, scan) = room_seen_from(truth);
+        let o = MapperOptions::default();
+        let rays: Vec<Segment> = walls.iter().map(|w| ([truth.x, truth.y], *w)).collect();
+        let field = LikelihoodField::new(&walls, o.resolution, o.sigma, 1.5).with_unknown(&rays);
+        let coarse = field.max_pooled(4);
+        // The guess 0.55 m off: the search's grid (whole coarse cells) reaches the truth from a
+        // 0.45 m window, but the truth is outside it.
+        let guess = Pose2::new(truth.x - 0.55, truth.y, truth.theta);
+        let inside = Window { linear: 0.7, angular: 0.2 };
+        let (pose, _) =
+            closure_match(&field, &coarse, &scan, guess, inside, true, 0.3, &o).expect("a clear match");
+        assert!((pose.x - truth.x).hypot(pose.y - truth.y) < 0.03, "{pose:?}");
+        let narrow = Window { linear: 0.45, angular: 0.2 };
+        assert_eq!(closure_match(&field, &coarse, &scan, guess, narrow, true, 0.3, &o), None);
+        // A window that does not bound the uncertainty (the final search's) takes it.
+        assert!(closure_match(&field, &coarse, &scan, guess, narrow, false, 0.3, &o).is_some());
     }
 
     #[test]
