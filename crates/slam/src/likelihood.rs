@@ -135,8 +135,12 @@ impl LikelihoodField {
         self.with_unknown_mask(rays).0
     }
 
-    /// [`with_unknown`](Self::with_unknown), and which cells the rays saw.
-    pub(crate) fn with_unknown_mask(mut self, rays: &[([f64; 2], [f64; 2])]) -> (LikelihoodField, Vec<bool>) {
+    /// [`with_unknown`](Self::with_unknown), which cells the rays saw, and each cell's distance
+    /// to unseen space (chamfer steps, capped at [`unseen_cap`](Self::unseen_cap)).
+    pub(crate) fn with_unknown_mask(
+        mut self,
+        rays: &[([f64; 2], [f64; 2])],
+    ) -> (LikelihoodField, Vec<bool>, Vec<u32>) {
         let g = self.geometry;
         let mut seen = vec![false; g.len()];
         for (a, b) in rays {
@@ -150,7 +154,7 @@ impl LikelihoodField {
         }
         self.values = values;
         self.unknown = UNKNOWN;
-        (self, seen)
+        (self, seen, to_unseen)
     }
 
     /// Marks the cells of the segment `a`–`b` seen (and the endpoint's four neighbours: the

@@ -18,7 +18,7 @@ use crate::likelihood::LikelihoodField;
 pub(crate) type Segment = ([f64; 2], [f64; 2]);
 
 /// Tile edge, cells: the unit of work after an insertion (a multiple of the coarse factor).
-const TILE: usize = 16;
+const TILE: usize = 32;
 
 /// The coarse field's cells are this many fine cells across.
 pub(crate) const COARSE: usize = 4;
@@ -34,6 +34,8 @@ pub(crate) struct LocalField {
     d2: Vec<f64>,
     /// Cells some ray crossed.
     seen: Vec<bool>,
+    /// Each cell's distance to unseen space, chamfer steps (capped).
+    to_unseen: Vec<u32>,
     /// Half cells holding a wall point, on a grid two cells wider than the field each side.
     occupied: Vec<bool>,
     /// The world half-cell index of `occupied`'s first column and row.
@@ -54,15 +56,24 @@ impl LocalField {
         margin: f64,
     ) -> LocalField {
         let (field, d2) = LikelihoodField::with_distances(points, resolution, sigma, margin);
-        let (fine, seen) = field.with_unknown_mask(rays);
+        let (fine, seen, to_unseen) = field.with_unknown_mask(rays);
         let coarse = fine.max_pooled(COARSE);
         let g = fine.geometry;
         let half = resolution / 2.0;
         let occupied_origin = (floor_index(g.origin_x / half) - 4, floor_index(g.origin_y / half) - 4);
         let occupied_width = 2 * g.width + 8;
         let occupied = vec![false; occupied_width * (2 * g.height + 8)];
-        let mut out =
-            LocalField { fine, coarse, d2, seen, occupied, occupied_origin, occupied_width, points: 0 };
+        let mut out = LocalField {
+            fine,
+            coarse,
+            d2,
+            seen,
+            to_unseen,
+            occupied,
+            occupied_origin,
+            occupied_width,
+            points: 0,
+        };
         for p in points {
             if let Some(i) = out.half_cell(*p) {
                 out.occupied[i] = true;
@@ -92,7 +103,9 @@ impl LocalField {
         let g = self.fine.geometry;
         let tiles_x = g.width.div_ceil(TILE);
         let tiles_y = g.height.div_ceil(TILE);
+        // Tiles whose values changed (a point came nearer), and those where unseen space did too.
         let mut dirty = vec![false; tiles_x * tiles_y];
+        let mut unseen_moved = vec![false; tiles_x * tiles_y];
         let tile_of = |i: usize| (i / g.width / TILE) * tiles_x + (i % g.width) / TILE;
         let mut d2 = std::mem::take(&mut self.d2);
         for p in points {
@@ -117,35 +130,43 @@ impl LocalField {
                 for ty in ty0..=ty1 {
                     for tx in tx0..=tx1 {
                         dirty[ty * tiles_x + tx] = true;
+                        unseen_moved[ty * tiles_x + tx] = true;
                     }
                 }
             });
         }
         self.seen = seen;
         for (t, _) in dirty.iter().enumerate().filter(|(_, d)| **d) {
-            self.rework(t % tiles_x * TILE, t / tiles_x * TILE, reach);
+            self.rework(t % tiles_x * TILE, t / tiles_x * TILE, reach, unseen_moved[t]);
         }
     }
 
-    /// Works out the values of the tile at cell `(x0, y0)` again, and its coarse cells.
-    fn rework(&mut self, x0: usize, y0: usize, reach: usize) {
+    /// Works out the values of the tile at cell `(x0, y0)` again (with `unseen_moved`, its
+    /// distances to unseen space first), and its coarse cells.
+    fn rework(&mut self, x0: usize, y0: usize, reach: usize, unseen_moved: bool) {
         let g = self.fine.geometry;
         let (x1, y1) = ((x0 + TILE).min(g.width), (y0 + TILE).min(g.height));
-        // The distance to unseen space, over the tile and as far around it as can matter.
-        let (wx0, wy0) = (x0.saturating_sub(reach), y0.saturating_sub(reach));
-        let (wx1, wy1) = ((x1 + reach).min(g.width), (y1 + reach).min(g.height));
-        let ww = wx1 - wx0;
-        let mut unseen = Vec::with_capacity(ww * (wy1 - wy0));
-        for y in wy0..wy1 {
-            unseen.extend(self.seen[y * g.width + wx0..y * g.width + wx1].iter().map(|s| !s));
+        if unseen_moved {
+            // Over the tile and as far around it as can matter.
+            let (wx0, wy0) = (x0.saturating_sub(reach), y0.saturating_sub(reach));
+            let (wx1, wy1) = ((x1 + reach).min(g.width), (y1 + reach).min(g.height));
+            let ww = wx1 - wx0;
+            let mut unseen = Vec::with_capacity(ww * (wy1 - wy0));
+            for y in wy0..wy1 {
+                unseen.extend(self.seen[y * g.width + wx0..y * g.width + wx1].iter().map(|s| !s));
+            }
+            let to_unseen = chamfer(&unseen, ww, wy1 - wy0, self.fine.unseen_cap());
+            for y in y0..y1 {
+                let (row, window_row) = (y * g.width, (y - wy0) * ww);
+                self.to_unseen[row + x0..row + x1]
+                    .copy_from_slice(&to_unseen[window_row + x0 - wx0..window_row + x1 - wx0]);
+            }
         }
-        let to_unseen = chamfer(&unseen, ww, wy1 - wy0, self.fine.unseen_cap());
         for y in y0..y1 {
             for x in x0..x1 {
                 let i = y * g.width + x;
                 let v = self.fine.value_at(self.d2[i]);
-                let du = to_unseen[(y - wy0) * ww + (x - wx0)];
-                let vouched = self.fine.vouched(v, self.seen[i], du);
+                let vouched = self.fine.vouched(v, self.seen[i], self.to_unseen[i]);
                 self.fine.values_mut()[i] = vouched;
             }
         }
