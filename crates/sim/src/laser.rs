@@ -6,6 +6,9 @@
 //! standard deviations. A reading with no surface within range is the error code 0 ("no object
 //! within range"); a grazing surface (beyond `grazing_deg` from the normal) returns nothing
 //! half of the time (error code 7). Readings are whole millimetres, as the sensor reports them.
+//!
+//! [`LaserConfig::sick_lms200`] is the other scanner of the 2000s' building logs (the Intel lab's,
+//! Freiburg's): 181 beams over 180°, 80 m, 5 scans a second, ±1 cm.
 
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -32,6 +35,10 @@ pub struct LaserConfig {
     pub period_s: f64,
     /// The laser's pose on the robot.
     pub mount: Pose2,
+    /// Range noise: the standard deviation is the larger of this (metres) ...
+    pub sigma_m: f64,
+    /// ... and this fraction of the range.
+    pub sigma_per_m: f64,
     /// Beyond this angle of incidence, returns drop out half of the time, degrees.
     pub grazing_deg: f64,
 }
@@ -47,7 +54,29 @@ impl Default for LaserConfig {
             max_mm: 5600,
             period_s: 0.1,
             mount: Pose2::new(0.13, 0.0, 0.0),
+            sigma_m: 0.005,
+            sigma_per_m: 0.005,
             grazing_deg: 82.0,
+        }
+    }
+}
+
+impl LaserConfig {
+    /// A SICK LMS 200 as the Intel and Freiburg logs were recorded with it: 181 beams at 1°
+    /// from −90° to +90°, 80 m (the 8/80 m mode), one scan every 200 ms, ±1 cm (one standard
+    /// deviation), mounted where the URG is.
+    pub fn sick_lms200() -> LaserConfig {
+        LaserConfig {
+            first_step: 90,
+            last_step: 270,
+            front_step: 180,
+            steps_per_turn: 360,
+            min_mm: 10,
+            max_mm: 80_000,
+            period_s: 0.2,
+            sigma_m: 0.01,
+            sigma_per_m: 0.0,
+            ..LaserConfig::default()
         }
     }
 }
@@ -82,7 +111,7 @@ impl LaserConfig {
                 if hit.incidence.to_degrees() > self.grazing_deg && rng.random::<bool>() {
                     return GRAZING;
                 }
-                let sigma = if hit.range < 1.0 { 0.005 } else { 0.005 * hit.range };
+                let sigma = self.sigma_m.max(self.sigma_per_m * hit.range);
                 let z: f64 = StandardNormal.sample(rng);
                 let mm = ((hit.range + sigma * z) * 1000.0).round();
                 if mm > f64::from(self.max_mm) { NO_RETURN } else { mm.max(f64::from(self.min_mm)) as u32 }
@@ -110,6 +139,16 @@ mod tests {
     use super::*;
     use crate::world::World;
     use rand::SeedableRng;
+
+    #[test]
+    fn the_sick_sweeps_half_a_turn_in_degrees() {
+        let l = LaserConfig::sick_lms200();
+        assert_eq!(l.steps(), 181);
+        assert!((l.angle_of_step(90).to_degrees() + 90.0).abs() < 1e-9);
+        assert!((l.angle_of_step(270).to_degrees() - 90.0).abs() < 1e-9);
+        let m = l.message(&vec![1000; 181]);
+        assert!((m.angle_increment.to_degrees() - 1.0).abs() < 1e-12 && m.range_max == 80.0);
+    }
 
     #[test]
     fn geometry_is_the_urg_04lx() {

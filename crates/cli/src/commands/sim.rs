@@ -9,7 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rfidbot_control::{Controller, HallwayDrive, RouteConfig, RouteFollower};
 use rfidbot_logs::McapRecorder;
 use rfidbot_msgs::{Message, Record, Transform, topics};
-use rfidbot_sim::{DriveKind, RunOptions, SimConfig, Simulator, World, run};
+use rfidbot_sim::{DriveKind, LaserConfig, RunOptions, SimConfig, Simulator, World, run};
 
 /// Simulate a robot run in a world and record it as MCAP, with ground truth.
 ///
@@ -22,6 +22,7 @@ use rfidbot_sim::{DriveKind, RunOptions, SimConfig, Simulator, World, run};
 ///   rfidbot sim seed-test1 -o run.mcap
 ///   rfidbot sim seed-test3 -o loop.mcap --laps 6 --seed 7
 ///   rfidbot sim hospital -o hospital.mcap --duration 600
+///   rfidbot sim map.yaml -o intel.mcap --laser sick-lms200 --duration 2644
 #[derive(Args, Debug)]
 #[command(verbatim_doc_comment)]
 pub struct SimArgs {
@@ -42,9 +43,22 @@ pub struct SimArgs {
     /// How to drive (default: the world's)
     #[arg(long, value_enum)]
     drive: Option<Drive>,
+    /// The laser scanner
+    #[arg(long, value_enum, default_value_t = Laser::Urg04lx)]
+    laser: Laser,
     /// No progress bar
     #[arg(long, short)]
     quiet: bool,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Laser {
+    /// Hokuyo URG-04LX: 682 steps over 240°, 5.6 m, 10 scans/s (the robot's)
+    #[value(name = "urg-04lx")]
+    Urg04lx,
+    /// SICK LMS 200: 181 beams over 180°, 80 m, 5 scans/s (the Intel and Freiburg logs')
+    #[value(name = "sick-lms200")]
+    SickLms200,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -87,7 +101,11 @@ impl SimArgs {
         if !(duration_s > 0.0 && duration_s.is_finite()) {
             bail!("--duration must be a positive number of seconds");
         }
-        let config = SimConfig { seed: self.seed, ..SimConfig::default() };
+        let laser = match self.laser {
+            Laser::Urg04lx => LaserConfig::default(),
+            Laser::SickLms200 => LaserConfig::sick_lms200(),
+        };
+        let config = SimConfig { seed: self.seed, laser, ..SimConfig::default() };
         let mut sim = Simulator::new(&world, config.clone());
 
         let partial = self.output.with_extension("mcap.partial");
