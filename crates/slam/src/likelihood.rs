@@ -35,13 +35,14 @@ impl LikelihoodField {
         margin: f64,
     ) -> (LikelihoodField, Vec<f64>) {
         let (mut minx, mut miny, mut maxx, mut maxy) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-        for p in points {
+        let finite = |p: &&[f64; 2]| p[0].is_finite() && p[1].is_finite();
+        for p in points.iter().filter(finite) {
             minx = minx.min(p[0]);
             miny = miny.min(p[1]);
             maxx = maxx.max(p[0]);
             maxy = maxy.max(p[1]);
         }
-        if points.is_empty() {
+        if !points.iter().any(|p| finite(&p)) {
             (minx, miny, maxx, maxy) = (0.0, 0.0, 0.0, 0.0);
         }
         let origin_x = ((minx - margin) / resolution).floor() * resolution;
@@ -60,7 +61,7 @@ impl LikelihoodField {
         };
         // Distance to the nearest point, by brushing each point's neighbourhood.
         let mut d2 = vec![f64::INFINITY; width * height];
-        for p in points {
+        for p in points.iter().filter(finite) {
             field.brush(&mut d2, *p, |_| {});
         }
         let values = d2.iter().map(|&d| field.value_at(d)).collect();
@@ -74,8 +75,8 @@ impl LikelihoodField {
         let reach = self.reach_cells();
         let cx = floor_index((p[0] - g.origin_x) / g.resolution);
         let cy = floor_index((p[1] - g.origin_y) / g.resolution);
-        let (x0, x1) = ((cx - reach).max(0), (cx + reach).min(g.width as i64 - 1));
-        let (y0, y1) = ((cy - reach).max(0), (cy + reach).min(g.height as i64 - 1));
+        let (x0, x1) = (cx.saturating_sub(reach).max(0), cx.saturating_add(reach).min(g.width as i64 - 1));
+        let (y0, y1) = (cy.saturating_sub(reach).max(0), cy.saturating_add(reach).min(g.height as i64 - 1));
         if x0 > x1 || y0 > y1 {
             return;
         }

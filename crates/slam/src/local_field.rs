@@ -90,9 +90,12 @@ impl LocalField {
 
     /// The index in `occupied` of the half cell holding `p`, if it is on that grid.
     fn half_cell(&self, p: [f64; 2]) -> Option<usize> {
+        if !(p[0].is_finite() && p[1].is_finite()) {
+            return None;
+        }
         let half = self.fine.geometry.resolution / 2.0;
-        let x = floor_index(p[0] / half) - self.occupied_origin.0;
-        let y = floor_index(p[1] / half) - self.occupied_origin.1;
+        let x = floor_index(p[0] / half).saturating_sub(self.occupied_origin.0);
+        let y = floor_index(p[1] / half).saturating_sub(self.occupied_origin.1);
         let h = self.occupied.len() / self.occupied_width;
         (x >= 0 && y >= 0 && (x as usize) < self.occupied_width && (y as usize) < h)
             .then(|| y as usize * self.occupied_width + x as usize)

@@ -44,6 +44,9 @@ pub struct MapperOptions {
     /// wider window; when that scores far better, and at least this, the odometry's heading
     /// for the interval is given up.
     pub recovery_score: f64,
+    /// An interval whose odometry moved farther than this (metres) is not a robot's motion
+    /// between two scans but a reset or a corrupt reading: it is taken as no motion.
+    pub odometry_jump: f64,
     /// An interval whose odometry moved less than this (metres, radians) is matched by
     /// Gauss–Newton from the prediction alone (its error cannot have taken it out of the
     /// refinement's reach, about the field's spread); the correlative search runs only when
@@ -119,6 +122,7 @@ impl Default for MapperOptions {
             calibrate_odometry: true,
             recovery_score: 0.8,
             quick_motion: Window { linear: 0.1, angular: 0.05 },
+            odometry_jump: 10.0,
             window: Window { linear: 0.3, angular: 0.2 },
             sigma: 0.07,
             loop_radius: 4.0,
@@ -157,6 +161,8 @@ pub struct MapperStats {
     pub loops_settled: usize,
     /// Scans matched by refinement from the prediction alone ([`MapperOptions::quick_motion`]).
     pub quick_matches: usize,
+    /// Intervals whose odometry was not a number or jumped ([`MapperOptions::odometry_jump`]).
+    pub odometry_jumps: usize,
     /// Scans whose odometry was given up for a search over every heading.
     pub recoveries: usize,
     /// Key scans: those that joined the local map.
@@ -506,14 +512,24 @@ impl Mapper {
     pub fn add(&mut self, time: Time, odom: Pose2, scan: &LaserScan) {
         let points = self.scan_points(scan);
         self.stats.scans += 1;
+        let finite = |p: &Pose2| p.x.is_finite() && p.y.is_finite() && p.theta.is_finite();
         let Some(prev) = self.nodes.last() else {
+            let odom = if finite(&odom) { odom } else { Pose2::default() };
             self.nodes.push(Node { time, pose: odom, odom, points, scan: scan.clone(), travel: 0.0 });
             self.keys.push(0);
             self.stats.key_scans += 1;
             return;
         };
-        // The prediction: the previous pose moved by this interval's odometry.
-        let delta = prev.odom.between(&odom);
+        // The prediction: the previous pose moved by this interval's odometry. Odometry that
+        // is not a number, or jumped farther than a robot drives between two scans (a reset, a
+        // corrupt message), predicts no motion; the next interval is measured from here.
+        let mut delta = prev.odom.between(&odom);
+        let mut odom = odom;
+        if !finite(&odom) || !finite(&delta) || delta.x.hypot(delta.y) > self.options.odometry_jump {
+            self.stats.odometry_jumps += 1;
+            delta = Pose2::default();
+            odom = prev.odom;
+        }
         let predicted =
             if self.options.calibrate_odometry { self.calibration.correct(&delta) } else { delta };
         let guess = prev.pose.compose(&predicted);

@@ -200,6 +200,13 @@ impl MapArgs {
             map.geometry.width,
             map.geometry.height
         );
+        if s.odometry_jumps > 0 {
+            println!(
+                "warning: {} odometry readings were not numbers or jumped over {} m between two scans: taken as no motion",
+                s.odometry_jumps,
+                mapper.options().odometry_jump
+            );
+        }
         if mapper.options().final_closures {
             println!(
                 "final search against {} submaps: {} closures accepted, {} rejected",
