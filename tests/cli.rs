@@ -170,6 +170,26 @@ fn sim_writes_a_log_with_ground_truth_and_the_same_bytes_for_the_same_seed() {
 }
 
 #[test]
+fn sim_with_the_sick_records_its_beams_and_rate_and_maps() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("k.mcap").display().to_string();
+    ok(&["sim", "seed-test1", "-o", &log, "--duration", "20", "--laser", "sick-lms200", "-q"]);
+    let (info, _) = ok(&["info", &log]);
+    let line = info.lines().find(|l| l.trim_start().starts_with("/scan ")).unwrap();
+    let rate: f64 = line.split_whitespace().rev().nth(1).unwrap().parse().unwrap();
+    assert!((rate - 5.0).abs() < 0.1, "{info}");
+    let carmen = dir.path().join("k.log");
+    ok(&["convert", &log, carmen.to_str().unwrap(), "--to", "carmen"]);
+    let text = std::fs::read_to_string(&carmen).unwrap();
+    let scan: Vec<&str> = text.lines().find(|l| l.starts_with("ROBOTLASER1")).unwrap().split(' ').collect();
+    // ROBOTLASER1 type start_angle fov resolution max_range accuracy remission_mode count …
+    assert_eq!((scan[5], scan[8]), ("80", "181"), "{scan:?}");
+    let map = dir.path().join("map");
+    let (out, _) = ok(&["map", &log, "-o", map.to_str().unwrap(), "-q"]);
+    assert!(out.contains("mapped 101 scans") && out.contains("0 weak matches"), "{out}");
+}
+
+#[test]
 fn sim_reports_world_file_errors_by_line() {
     let dir = tempfile::tempdir().unwrap();
     let world = dir.path().join("bad.toml");
