@@ -220,7 +220,7 @@ pub struct Mapper {
     keys: Vec<usize>,
     /// Bumped whenever the graph is optimised (every pose may have moved).
     generation: u64,
-    /// The local map's fields, while neither its scans nor their poses changed.
+    /// The local map: its field, key scans inserted as they come (see `local_map`).
     local: Option<LocalMap>,
     /// What the odometry's errors have been found to be.
     calibration: OdometryCalibration,
