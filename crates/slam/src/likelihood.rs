@@ -3,6 +3,9 @@
 
 use rfidbot_gridmap::{GridGeometry, floor_index};
 
+/// A line segment's two ends, world frame: a ray or a stretch of wall known to be seen.
+pub type Segment = ([f64; 2], [f64; 2]);
+
 /// The value of a cell the map cannot vouch for (scores skip it).
 const UNKNOWN: f32 = -1.0;
 
@@ -132,16 +135,13 @@ impl LikelihoodField {
     /// pulled back towards where the map is (along a corridor, every scan a little: the map
     /// shrinks). `rays` are segments known to be seen: the beams of the map's scans (laser
     /// position, end) and the walls between their ends.
-    pub fn with_unknown(self, rays: &[([f64; 2], [f64; 2])]) -> LikelihoodField {
+    pub fn with_unknown(self, rays: &[Segment]) -> LikelihoodField {
         self.with_unknown_mask(rays).0
     }
 
     /// [`with_unknown`](Self::with_unknown), which cells the rays saw, and each cell's distance
     /// to unseen space (chamfer steps, capped at [`unseen_cap`](Self::unseen_cap)).
-    pub(crate) fn with_unknown_mask(
-        mut self,
-        rays: &[([f64; 2], [f64; 2])],
-    ) -> (LikelihoodField, Vec<bool>, Vec<u32>) {
+    pub(crate) fn with_unknown_mask(mut self, rays: &[Segment]) -> (LikelihoodField, Vec<bool>, Vec<u32>) {
         let g = self.geometry;
         let mut seen = vec![false; g.len()];
         for (a, b) in rays {

@@ -12,10 +12,7 @@
 use rfidbot_gridmap::floor_index;
 
 use crate::distance::chamfer;
-use crate::likelihood::LikelihoodField;
-
-/// A line segment's two ends, world frame.
-pub(crate) type Segment = ([f64; 2], [f64; 2]);
+use crate::likelihood::{LikelihoodField, Segment};
 
 /// Tile edge, cells: the unit of work after an insertion (a multiple of the coarse factor).
 const TILE: usize = 32;

@@ -5,8 +5,8 @@ use rfidbot_msgs::{LaserScan, Pose2, Time, normalize_angle};
 
 use crate::calibration::OdometryCalibration;
 use crate::graph::{Edge, diagonal, in_frame, optimize};
-use crate::likelihood::LikelihoodField;
-use crate::local_field::{LocalField, Segment};
+use crate::likelihood::{LikelihoodField, Segment};
+use crate::local_field::LocalField;
 use crate::matcher::{Match, Window, correlative, hessian, refine, weak_prior};
 use crate::uncertainty::{Adjacency, Drift};
 

@@ -31,9 +31,7 @@ fn scan() -> impl Strategy<Value = LaserScan> {
             range_min: 0.02,
             range_max,
             ranges,
-            intensities: None,
-            odom: None,
-            pose: None,
+            ..LaserScan::default()
         })
 }
 
@@ -63,9 +61,7 @@ fn room_scan() -> LaserScan {
         range_min: 0.02,
         range_max: 25.0,
         ranges,
-        intensities: None,
-        odom: None,
-        pose: None,
+        ..LaserScan::default()
     }
 }
 
