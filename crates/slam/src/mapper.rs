@@ -8,7 +8,7 @@ use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::{LikelihoodField, Segment};
 use crate::local_field::LocalField;
 use crate::matcher::{Match, Window, correlative, hessian, refine, weak_prior};
-use crate::uncertainty::{Adjacency, Drift};
+use crate::uncertainty::{Adjacency, Drift, Uncertainty};
 
 /// Options, with defaults that suit 2-D laser logs of buildings.
 #[derive(Clone, Debug, PartialEq)]
@@ -660,11 +660,11 @@ impl Mapper {
         self.edges.push(edge);
     }
 
-    /// The search window between scans `j` and `k`: three standard deviations of one relative
-    /// to the other, within the options' bounds.
-    fn loop_window(&self, j: usize, k: usize, hi: Window) -> Window {
+    /// The search window for a closure between two scans whose relative uncertainty is `u`
+    /// (`None`: no path joins them): three standard deviations, within the options' bounds.
+    fn loop_window(&self, u: Option<Uncertainty>, hi: Window) -> Window {
         let lo = self.options.loop_window_min;
-        match self.adjacency.between(j, k) {
+        match u {
             Some(u) => {
                 let (sp, sh) = u.sigma();
                 Window {
@@ -741,7 +741,10 @@ impl Mapper {
         if map.len() < 50 {
             return;
         }
-        let window = self.loop_window(j, k, o.loop_window);
+        // One search of the graph for both windows (it visits most of the graph when `j` is a
+        // loop back).
+        let uncertainty = self.adjacency.between(j, k);
+        let window = self.loop_window(uncertainty, o.loop_window);
         let field =
             LikelihoodField::new(&map, o.resolution, o.sigma, window.linear + 1.0).with_unknown(&seen);
         let coarse = field.max_pooled(4);
@@ -756,12 +759,12 @@ impl Mapper {
                     self.stats.loops_rejected += 1;
                     // Nothing fits in the window, and the graph is unsure by more than it: search
                     // wider (once per confirmation's spacing of travel), to be confirmed.
-                    let wide = self.loop_window(j, k, o.loop_window_wide);
                     let due = self.nodes[k].travel - self.last_wide_travel >= o.loop_map_travel / 2.0;
-                    if why == Rejection::NotFound
-                        && due
-                        && (wide.linear > window.linear || wide.angular > window.angular)
-                    {
+                    if why != Rejection::NotFound || !due {
+                        return;
+                    }
+                    let wide = self.loop_window(uncertainty, o.loop_window_wide);
+                    if wide.linear > window.linear || wide.angular > window.angular {
                         self.last_wide_travel = self.nodes[k].travel;
                         self.try_wide_closure(j, k, &map, &seen, wide);
                     }
