@@ -28,8 +28,22 @@ pub fn parse_format(name: &str) -> Result<Format, String> {
 
 /// Reads one log, printing to stderr what was skipped (with `say_skipped`), bad or cut short.
 pub fn read_log(path: &Path, args: &ReadArgs, say_skipped: bool) -> Result<(Log, Format)> {
+    read(path, args, say_skipped, None)
+}
+
+/// [`read_log`], only the records on `topics` (the others are passed over unread and unsaid).
+pub fn read_topics(path: &Path, args: &ReadArgs, topics: &'static [&'static str]) -> Result<(Log, Format)> {
+    read(path, args, true, Some(topics))
+}
+
+fn read(
+    path: &Path,
+    args: &ReadArgs,
+    say_skipped: bool,
+    topics: Option<&'static [&'static str]>,
+) -> Result<(Log, Format)> {
     let (log, format) =
-        read_file(path, args.from, ReadOptions { lenient: args.lenient }).context("cannot read")?;
+        read_file(path, args.from, ReadOptions { lenient: args.lenient, topics }).context("cannot read")?;
     let r = &log.report;
     for (what, n) in r.skipped.iter().filter(|_| say_skipped) {
         eprintln!("{}: skipped {n} × {what}", path.display());

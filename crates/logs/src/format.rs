@@ -108,13 +108,17 @@ pub fn read_bytes(
     format: Format,
     options: ReadOptions,
 ) -> Result<Log, ReadError> {
-    match format {
+    let mut log = match format {
         Format::Player => player::read(source, bytes, options),
         Format::RfidLog => rfid_log::read(source, bytes, options),
         Format::Carmen => carmen::read(source, bytes, options),
-        Format::Mcap => mcap_log::read(source, bytes, options),
+        // MCAP passes over the others' messages undecoded.
+        Format::Mcap => return mcap_log::read(source, bytes, options),
         Format::Tum => tum::read(source, bytes, options),
-    }
+    }?;
+    // A text line is parsed to learn its topic; the records not asked for are let go.
+    log.records.retain(|r| options.wants(&r.topic));
+    Ok(log)
 }
 
 /// Reads a log file; `format` overrides the name and content checks.

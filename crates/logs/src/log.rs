@@ -11,6 +11,17 @@ use crate::ReadError;
 pub struct ReadOptions {
     /// Skip bad lines (or undecodable messages) and count them instead of failing.
     pub lenient: bool,
+    /// Read only the records on these topics; `None` reads all. The others are passed over
+    /// unread (an MCAP message is not decoded), neither counted nor checked: a command that
+    /// maps scans need not decode a run's camera frames.
+    pub topics: Option<&'static [&'static str]>,
+}
+
+impl ReadOptions {
+    /// Whether records on `topic` are to be read.
+    pub fn wants(&self, topic: &str) -> bool {
+        self.topics.is_none_or(|t| t.contains(&topic))
+    }
 }
 
 /// What a reader noticed besides the records.

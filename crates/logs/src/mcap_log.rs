@@ -701,6 +701,9 @@ pub(crate) fn read(source: &str, bytes: &[u8], options: ReadOptions) -> Result<L
             }
         };
         index += 1;
+        if !options.wants(&message.channel.topic) {
+            continue;
+        }
         let topic = message.channel.topic.clone();
         let Some(schema) = message.channel.schema.as_ref() else {
             log.report.skip(format!("mcap channel {topic} without a schema"));
@@ -792,6 +795,39 @@ mod tests {
         let log = read("x.mcap", &bytes, ReadOptions::default()).unwrap();
         assert_eq!(log.records, sample());
         assert!(log.report.damage.is_none());
+    }
+
+    #[test]
+    fn only_the_topics_asked_for_are_read_and_the_others_not_decoded() {
+        // The sample, and a camera message that is not JSON at all.
+        let mut w = mcap::Writer::new(Cursor::new(Vec::new())).unwrap();
+        let schema = w.add_schema("foxglove.CompressedImage", "jsonschema", b"{}").unwrap();
+        let camera = w.add_channel(schema, topics::CAMERA, "json", &BTreeMap::new()).unwrap();
+        let header =
+            mcap::records::MessageHeader { channel_id: camera, sequence: 0, log_time: 1, publish_time: 1 };
+        w.write_to_known_channel(&header, b"\xff not json").unwrap();
+        w.finish().unwrap();
+        let camera_only = w.into_inner().into_inner();
+        let err = read("c.mcap", &camera_only, ReadOptions::default()).unwrap_err().to_string();
+        assert!(err.contains("message 1 on /camera/image/compressed"), "{err}");
+        let wanted = ReadOptions { topics: Some(&[topics::SCAN]), ..ReadOptions::default() };
+        let log = read("c.mcap", &camera_only, wanted).unwrap();
+        assert!(log.records.is_empty() && log.report.skipped.is_empty() && log.report.bad == 0);
+
+        let bytes = write_all(&sample());
+        let log = read("x.mcap", &bytes, wanted).unwrap();
+        assert_eq!(log.records, sample()[..1]);
+        let both = ReadOptions { topics: Some(&[topics::ODOM, topics::SCAN]), ..ReadOptions::default() };
+        assert_eq!(read("x.mcap", &bytes, both).unwrap().records, sample());
+        // The text formats alike, through the one entry point.
+        let text = crate::write_bytes(&sample(), crate::Format::Carmen, &Default::default()).unwrap().0;
+        let all = crate::read_bytes("x.clf", &text, crate::Format::Carmen, ReadOptions::default()).unwrap();
+        let odom = ReadOptions { topics: Some(&[topics::ODOM]), ..ReadOptions::default() };
+        let some = crate::read_bytes("x.clf", &text, crate::Format::Carmen, odom).unwrap();
+        assert!(all.records.iter().any(|r| r.topic == topics::SCAN));
+        let expected: Vec<_> = all.records.into_iter().filter(|r| r.topic == topics::ODOM).collect();
+        assert!(!expected.is_empty());
+        assert_eq!(some.records, expected);
     }
 
     #[test]

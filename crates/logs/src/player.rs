@@ -211,7 +211,8 @@ mod tests {
         let text = format!("{POSITION}\n1245349416.5 16777343 6665 position2d 00 001 001 +1.0 abc 0\n");
         let err = read("run.log", text.as_bytes(), ReadOptions::default()).unwrap_err().to_string();
         assert_eq!(err, "run.log:2: expected y as field 9, found \"abc\"");
-        let log = read("run.log", text.as_bytes(), ReadOptions { lenient: true }).unwrap();
+        let log = read("run.log", text.as_bytes(), ReadOptions { lenient: true, ..ReadOptions::default() })
+            .unwrap();
         assert_eq!((log.records.len(), log.report.bad), (1, 1));
     }
 

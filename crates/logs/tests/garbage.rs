@@ -87,7 +87,7 @@ proptest! {
     #[test]
     fn random_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..2000), lenient in any::<bool>()) {
         for format in Format::ALL {
-            let _ = read_bytes("random", &bytes, format, ReadOptions { lenient });
+            let _ = read_bytes("random", &bytes, format, ReadOptions { lenient, ..ReadOptions::default() });
         }
         let _ = Format::sniff(&bytes);
     }
@@ -95,7 +95,7 @@ proptest! {
     #[test]
     fn random_text_never_panics(text in "[0-9a-zA-Z .+\\-#\n]{0,600}", lenient in any::<bool>()) {
         for format in Format::ALL {
-            let _ = read_bytes("random", text.as_bytes(), format, ReadOptions { lenient });
+            let _ = read_bytes("random", text.as_bytes(), format, ReadOptions { lenient, ..ReadOptions::default() });
         }
     }
 
@@ -106,6 +106,6 @@ proptest! {
         let i = pos.index(bytes.len());
         bytes[i] = byte;
         let _ = read_bytes("flipped", &bytes, format, ReadOptions::default());
-        let _ = read_bytes("flipped", &bytes, format, ReadOptions { lenient: true });
+        let _ = read_bytes("flipped", &bytes, format, ReadOptions { lenient: true, ..ReadOptions::default() });
     }
 }

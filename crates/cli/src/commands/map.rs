@@ -8,7 +8,7 @@ use rfidbot_msgs::{Message, Pose2, Record, Time, topics};
 use rfidbot_slam::eval;
 use rfidbot_slam::{Mapper, MapperOptions};
 
-use crate::input::{ReadArgs, poses_on, read_log, stamped};
+use crate::input::{ReadArgs, poses_on, read_topics, stamped};
 
 /// Build a map from a log's laser scans and odometry: SLAM with loop closure.
 ///
@@ -121,7 +121,8 @@ impl MapArgs {
         if !(self.sigma > 0.005 && self.sigma < 1.0) {
             bail!("--sigma must be between 0.005 and 1 m");
         }
-        let (log, _) = read_log(&self.log, &self.read, true)?;
+        // The scans, the odometry, and the laser's mount (on /tf).
+        let (log, _) = read_topics(&self.log, &self.read, &[topics::SCAN, topics::ODOM, topics::TF])?;
         let records = log.records;
         let laser_x = self.laser_x.unwrap_or_else(|| {
             records
@@ -401,7 +402,7 @@ pub struct EvalTruthArgs {
 
 impl EvalTruthArgs {
     pub fn run(self) -> Result<()> {
-        let (log, _) = read_log(&self.log, &self.read, true)?;
+        let (log, _) = read_topics(&self.log, &self.read, &[topics::GROUND_TRUTH_POSE])?;
         let truth = stamped(&poses_on(&log.records, topics::GROUND_TRUTH_POSE));
         if truth.is_empty() {
             bail!("{} has no /ground_truth/pose", self.log.display());
