@@ -86,10 +86,15 @@ impl Uncertainty {
     }
 }
 
-/// The graph's edges by node, for the search.
+/// The graph's edges by node, for the search: the chain's steps in one array (walked in
+/// order, most of a search), the other edges by node.
 #[derive(Clone, Debug, Default)]
 pub struct Adjacency {
-    by_node: Vec<Vec<(usize, Uncertainty, f64)>>,
+    /// The edge between nodes `i` and `i + 1`, with its length, metres.
+    steps: Vec<Option<(Uncertainty, f64)>>,
+    /// Every other edge, at both its nodes: the node at its other end, its uncertainty, its
+    /// length.
+    others: Vec<Vec<(usize, Uncertainty, f64)>>,
 }
 
 impl Adjacency {
@@ -116,23 +121,44 @@ impl Adjacency {
             }
         };
         let n = edge.from.max(edge.to) + 1;
-        if self.by_node.len() < n {
-            self.by_node.resize(n, Vec::new());
+        if self.others.len() < n {
+            self.others.resize(n, Vec::new());
+            self.steps.resize(n, None);
         }
-        self.by_node[edge.from].push((edge.to, u, length));
-        self.by_node[edge.to].push((edge.from, u, length));
+        let low = edge.from.min(edge.to);
+        if edge.from.abs_diff(edge.to) == 1 && self.steps[low].is_none() {
+            self.steps[low] = Some((u, length));
+        } else {
+            self.others[edge.from].push((edge.to, u, length));
+            self.others[edge.to].push((edge.from, u, length));
+        }
+    }
+
+    /// Node `i`'s edges: the node at the other end, its uncertainty and length.
+    fn edges(&self, i: usize) -> impl Iterator<Item = (usize, Uncertainty, f64)> + '_ {
+        let back = i.checked_sub(1).and_then(|j| self.steps[j].map(|(u, l)| (j, u, l)));
+        let ahead = self.steps[i].map(|(u, l)| (i + 1, u, l));
+        back.into_iter().chain(ahead).chain(self.others[i].iter().copied())
     }
 
     /// The uncertainty of `to` relative to `from` along the least uncertain path (by position),
     /// `None` when no path joins them.
+    ///
+    /// A Dijkstra search whose states are the graph's junctions (nodes with an edge besides
+    /// the two to their neighbours in the chain, and the two ends): between junctions the
+    /// path can only follow the chain, so it is walked, step by step as a node-by-node search
+    /// would take it, without a heap or a best value per node. A dense log's graph is
+    /// thousands of chain nodes between a few closures.
     pub fn between(&self, from: usize, to: usize) -> Option<Uncertainty> {
         if from == to {
             return Some(Uncertainty::default());
         }
-        let n = self.by_node.len();
+        let n = self.others.len();
         if from >= n || to >= n {
             return None;
         }
+        // A chain node: its only edges are the steps to its neighbours.
+        let plain = |i: usize| i != from && i != to && self.others[i].is_empty();
         let mut best = vec![f64::INFINITY; n];
         let mut heap = BinaryHeap::new();
         best[from] = 0.0;
@@ -144,11 +170,26 @@ impl Adjacency {
             if u.total() > best[node] {
                 continue;
             }
-            for &(next, e, length) in &self.by_node[node] {
-                let v = u.then(&e, length);
-                if v.total() < best[next] {
-                    best[next] = v.total();
-                    heap.push(State { u: v, node: next });
+            for (first, e, length) in self.edges(node) {
+                let mut v = u.then(&e, length);
+                let mut at = first;
+                // Along the chain to the next junction, one way (a walk no better than what
+                // `to` already has cannot become better).
+                if first.abs_diff(node) == 1 && self.others[node].iter().all(|(m, ..)| *m != first) {
+                    while plain(at) && v.total() < best[to] {
+                        let step = if first > node {
+                            self.steps[at]
+                        } else {
+                            at.checked_sub(1).and_then(|j| self.steps[j])
+                        };
+                        let Some((e, length)) = step else { break };
+                        v = v.then(&e, length);
+                        at = if first > node { at + 1 } else { at - 1 };
+                    }
+                }
+                if v.total() < best[at] {
+                    best[at] = v.total();
+                    heap.push(State { u: v, node: at });
                 }
             }
         }
@@ -193,6 +234,72 @@ mod tests {
                 robust: false,
             })
             .collect()
+    }
+
+    /// The node-by-node Dijkstra search [`Adjacency::between`] replaced.
+    fn between_node_by_node(graph: &Adjacency, from: usize, to: usize) -> Option<Uncertainty> {
+        if from == to {
+            return Some(Uncertainty::default());
+        }
+        let n = graph.others.len();
+        if from >= n || to >= n {
+            return None;
+        }
+        let mut best = vec![f64::INFINITY; n];
+        let mut heap = BinaryHeap::new();
+        best[from] = 0.0;
+        heap.push(State { u: Uncertainty::default(), node: from });
+        while let Some(State { u, node }) = heap.pop() {
+            if node == to {
+                return Some(u);
+            }
+            if u.total() > best[node] {
+                continue;
+            }
+            for (next, e, length) in graph.edges(node) {
+                let v = u.then(&e, length);
+                if v.total() < best[next] {
+                    best[next] = v.total();
+                    heap.push(State { u: v, node: next });
+                }
+            }
+        }
+        None
+    }
+
+    proptest::proptest! {
+        /// A chain of random steps, some gaps in it, and random closures: the junction search
+        /// finds what the node-by-node search finds, to the bit.
+        #[test]
+        fn the_junction_search_is_the_node_by_node_search(
+            steps in proptest::collection::vec((0.0f64..1.0, -0.5f64..0.5, proptest::bool::weighted(0.03)), 2..120),
+            closures in proptest::collection::vec((0usize..120, 0usize..120, 1.0f64..1e4, 1.0f64..1e5), 0..8),
+            ends in (0usize..125, 0usize..125),
+        ) {
+            let drift = Drift::default();
+            let mut graph = Adjacency::default();
+            for (i, &(x, theta, gap)) in steps.iter().enumerate() {
+                if !gap {
+                    graph.add(
+                        &Edge { from: i, to: i + 1, measurement: Pose2::new(x, 0.0, theta), information: diagonal(1e4, 1e4, 1e5), robust: false },
+                        &drift,
+                    );
+                }
+            }
+            let n = steps.len() + 1;
+            for &(a, b, xy, th) in &closures {
+                let (a, b) = (a % n, b % n);
+                if a != b {
+                    graph.add(
+                        &Edge { from: a, to: b, measurement: Pose2::new(0.1, 0.0, 0.0), information: diagonal(xy, xy * 2.0, th), robust: true },
+                        &drift,
+                    );
+                }
+            }
+            for (from, to) in [ends, (ends.1, ends.0), (0, n - 1), (n - 1, ends.0 % n)] {
+                proptest::prop_assert_eq!(graph.between(from, to), between_node_by_node(&graph, from, to));
+            }
+        }
     }
 
     #[test]
