@@ -4,6 +4,7 @@
 //! closures included.
 
 use faer::linalg::solvers::SolveCore;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Conj, Mat, Side};
 use nalgebra::{Matrix2, Matrix3, Vector2};
@@ -75,6 +76,9 @@ pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: 
         return 0.0;
     }
     let mut last = f64::INFINITY;
+    // The symbolic factorisation (the fill-reducing ordering and the factor's pattern) depends
+    // on the matrix's pattern alone: an iteration whose pattern is the last one's reuses it.
+    let mut symbolic: Option<(Vec<usize>, Vec<usize>, SymbolicLlt<usize>)> = None;
     for _ in 0..iterations {
         // The lower triangle of H (duplicates are summed) and b.
         let mut triplets: Vec<Triplet<usize, usize, f64>> = Vec::with_capacity(edges.len() * 27 + 6 * n);
@@ -122,7 +126,16 @@ pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: 
             triplets.push(Triplet::new(k, k, 1e-6));
         }
         let Ok(h) = SparseColMat::<usize, f64>::try_new_from_triplets(3 * n, 3 * n, &triplets) else { break };
-        let Ok(llt) = h.sp_cholesky(Side::Lower) else { break };
+        let pattern = h.symbolic();
+        let analysed = match &symbolic {
+            Some((c, r, s)) if c == pattern.col_ptr() && r == pattern.row_idx() => s.clone(),
+            _ => {
+                let Ok(s) = SymbolicLlt::try_new(pattern, Side::Lower) else { break };
+                symbolic = Some((pattern.col_ptr().to_vec(), pattern.row_idx().to_vec(), s.clone()));
+                s
+            }
+        };
+        let Ok(llt) = Llt::try_new_with_symbolic(analysed, h.as_ref(), Side::Lower) else { break };
         let mut dx = Mat::<f64>::from_fn(3 * n, 1, |i, _| -b[i]);
         llt.solve_in_place_with_conj(Conj::No, dx.as_mut());
         let dx: Vec<f64> = (0..3 * n).map(|i| dx[(i, 0)]).collect();
