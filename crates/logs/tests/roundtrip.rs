@@ -14,7 +14,7 @@ fn finite() -> impl Strategy<Value = f64> {
 }
 
 fn range() -> impl Strategy<Value = f32> {
-    prop_oneof![0.0f32..100.0, Just(0.0), Just(81.83)]
+    prop_oneof![(0.0f64..100.0).prop_map(|r| r as f32), Just(0.0), Just(81.83)]
 }
 
 fn pose() -> impl Strategy<Value = Pose2> {

@@ -416,7 +416,7 @@ mod tests {
         fn vouching_looked_up_is_vouching_worked_out(
             sigma in 0.02f64..0.2,
             resolution in 0.01f64..0.1,
-            v in proptest::prop_oneof![0.0f32..=1.0, proptest::num::f32::POSITIVE, proptest::strategy::Just(0.0)],
+            v in proptest::prop_oneof![proptest::strategy::Strategy::prop_map(0.0f64..=1.0, |v| v as f32), proptest::num::f32::POSITIVE, proptest::strategy::Just(0.0)],
             du in 0u32..400,
         ) {
             let f = LikelihoodField::new(&[[0.0, 0.0]], resolution, sigma, 0.2);

@@ -8,7 +8,7 @@ use rfidbot_slam::{Mapper, MapperOptions};
 
 fn reading() -> impl Strategy<Value = f32> {
     prop_oneof![
-        4 => 0.05f32..30.0,
+        4 => (0.05f64..30.0).prop_map(|r| r as f32),
         1 => Just(f32::NAN),
         1 => Just(f32::INFINITY),
         1 => Just(-1.0f32),
@@ -23,7 +23,7 @@ fn scan() -> impl Strategy<Value = LaserScan> {
         proptest::collection::vec(reading(), 0..200),
         prop_oneof![Just(-std::f64::consts::FRAC_PI_2), -4.0f64..4.0, Just(f64::NAN)],
         prop_oneof![Just(std::f64::consts::PI / 180.0), -0.1f64..0.1, Just(0.0)],
-        prop_oneof![Just(25.0f32), 0.0f32..100.0, Just(f32::NAN)],
+        prop_oneof![Just(25.0f32), (0.0f64..100.0).prop_map(|r| r as f32), Just(f32::NAN)],
     )
         .prop_map(|(ranges, angle_min, angle_increment, range_max)| LaserScan {
             angle_min,
