@@ -134,11 +134,13 @@ impl Adjacency {
         }
     }
 
-    /// Node `i`'s edges: the node at the other end, its uncertainty and length.
-    fn edges(&self, i: usize) -> impl Iterator<Item = (usize, Uncertainty, f64)> + '_ {
-        let back = i.checked_sub(1).and_then(|j| self.steps[j].map(|(u, l)| (j, u, l)));
-        let ahead = self.steps[i].map(|(u, l)| (i + 1, u, l));
-        back.into_iter().chain(ahead).chain(self.others[i].iter().copied())
+    /// Node `i`'s edges: the node at the other end, its uncertainty and length, and whether
+    /// it is a step of the chain.
+    fn edges(&self, i: usize) -> impl Iterator<Item = (usize, Uncertainty, f64, bool)> + '_ {
+        let back = i.checked_sub(1).and_then(|j| self.steps[j].map(|(u, l)| (j, u, l, true)));
+        let ahead = self.steps[i].map(|(u, l)| (i + 1, u, l, true));
+        let others = self.others[i].iter().map(|&(j, u, l)| (j, u, l, false));
+        back.into_iter().chain(ahead).chain(others)
     }
 
     /// The uncertainty of `to` relative to `from` along the least uncertain path (by position),
@@ -170,22 +172,18 @@ impl Adjacency {
             if u.total() > best[node] {
                 continue;
             }
-            for (first, e, length) in self.edges(node) {
+            for (first, e, length, step) in self.edges(node) {
                 let mut v = u.then(&e, length);
                 let mut at = first;
-                // Along the chain to the next junction, one way (a walk no better than what
-                // `to` already has cannot become better).
-                if first.abs_diff(node) == 1 && self.others[node].iter().all(|(m, ..)| *m != first) {
-                    while plain(at) && v.total() < best[to] {
-                        let step = if first > node {
-                            self.steps[at]
-                        } else {
-                            at.checked_sub(1).and_then(|j| self.steps[j])
-                        };
-                        let Some((e, length)) = step else { break };
-                        v = v.then(&e, length);
-                        at = if first > node { at + 1 } else { at - 1 };
-                    }
+                // Along the chain to the next junction, the way the step went (a walk no
+                // better than what `to` already has cannot become better).
+                let ahead = first > node;
+                while step && plain(at) && v.total() < best[to] {
+                    let next =
+                        if ahead { self.steps[at] } else { at.checked_sub(1).and_then(|j| self.steps[j]) };
+                    let Some((e, length)) = next else { break };
+                    v = v.then(&e, length);
+                    at = if ahead { at + 1 } else { at - 1 };
                 }
                 if v.total() < best[at] {
                     best[at] = v.total();
@@ -256,7 +254,7 @@ mod tests {
             if u.total() > best[node] {
                 continue;
             }
-            for (next, e, length) in graph.edges(node) {
+            for (next, e, length, _) in graph.edges(node) {
                 let v = u.then(&e, length);
                 if v.total() < best[next] {
                     best[next] = v.total();
