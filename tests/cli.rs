@@ -523,7 +523,8 @@ fn eval_relations_gives_the_reference_scripts_numbers() {
 fn the_hard_intel_log_maps_at_coarse_cells_too() {
     // Its odometry misses turns on the spot by up to 55 degrees; the recovery finds them by a
     // score threshold, which 10 cm cells had put out of reach (a right match scores about a
-    // tenth less there unless scores are scaled to the cell size): 2.95 m, now about 0.15.
+    // tenth less there unless scores are scaled to the cell size): 2.95 m, then 0.15; and
+    // asked for 50 points, which a small room's walls are not at 10 cm cells: now 0.063.
     let (Some(hard), Some(rel)) = (shared("intel-drift-hard.clf.gz"), shared("intel.relations")) else {
         return;
     };

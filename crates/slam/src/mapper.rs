@@ -1092,6 +1092,10 @@ fn closure_information(h: &nalgebra::Matrix3<f64>, spread: f64, theta: f64) -> n
     in_frame(&world, theta)
 }
 
+/// The fewest points a scan must have to be searched by [`recover`] (at cells of 5 cm or
+/// finer; at coarser ones, as much wall).
+const RECOVERY_POINTS: usize = 50;
+
 /// A poor match `m`, or one whose heading is at the edge of its window, may be the odometry's
 /// failure, not the scan's (a turn on the spot it missed, a wheel that slipped): search the
 /// headings within
@@ -1115,7 +1119,13 @@ fn recover(
     // A best heading at the window's edge is the top of a slope, not a peak: the odometry
     // may have erred by more than the window allows, however well the edge fits.
     let at_edge = normalize_angle(m.pose.theta - guess.theta).abs() >= 0.9 * window.angular;
-    if (m.score >= good && !at_edge) || points.len() < 50 {
+    // A scan of a few points fits anywhere: too few to search a quarter turn with. A scan
+    // keeps one point per cell, so at cells coarser than 5 cm the same walls are fewer points
+    // (at 10 cm, half: spins in small rooms were never recovered); there, as much wall is
+    // asked for, not as many points. (At finer cells the beams' spacing, not the cells,
+    // decides how many points a wall gives: as many points.)
+    let few = RECOVERY_POINTS.min((RECOVERY_POINTS as f64 * 0.05 / o.resolution).round() as usize);
+    if (m.score >= good && !at_edge) || points.len() < few {
         return None;
     }
     let wide = Window { linear: window.linear.max(0.5), angular: o.recovery_turn };
@@ -1299,6 +1309,30 @@ mod tests {
         let near = Pose2::new(truth.x, truth.y, truth.theta - 0.1);
         let m = correlative(&field, &coarse, &scan, near, window, 6);
         assert_eq!(recover(&field, &coarse, &scan, near, window, &m, &o), None);
+    }
+
+    #[test]
+    fn at_coarse_cells_the_recovery_asks_for_as_much_wall_not_as_many_points() {
+        // The odometry missed a third of a turn; the scan shows the room's walls as 40 points,
+        // as many as a scan keeps of about 4 m of wall at 10 cm cells, of 2 m at 5 cm.
+        let truth = Pose2::new(2.013, 1.537, 0.3);
+        let (walls, scan) = room_seen_from(truth);
+        let scan: Vec<[f64; 2]> = scan.iter().step_by(scan.len().div_ceil(40)).copied().collect();
+        assert!((35..=40).contains(&scan.len()), "{}", scan.len());
+        let guess = Pose2::new(truth.x, truth.y, truth.theta - 0.6);
+        let rays: Vec<Segment> = walls.iter().map(|w| ([truth.x, truth.y], *w)).collect();
+        let window = Window { linear: 0.3, angular: 0.2 };
+        let recovered = |resolution: f64| {
+            let o = MapperOptions { resolution, ..MapperOptions::default() };
+            let field = LikelihoodField::new(&walls, o.resolution, o.sigma, 1.5).with_unknown(&rays);
+            let coarse = field.max_pooled(4);
+            let m = correlative(&field, &coarse, &scan, guess, window, 6);
+            assert!(m.score < o.recovery_score, "at {resolution}: {m:?}");
+            recover(&field, &coarse, &scan, guess, window, &m, &o)
+        };
+        let (anchor, _) = recovered(0.1).expect("at 10 cm cells, 40 points are enough wall");
+        assert!((anchor.theta - truth.theta).abs() < 0.05, "{anchor:?}");
+        assert_eq!(recovered(0.05), None, "at 5 cm cells, 40 points are too few");
     }
 
     #[test]
