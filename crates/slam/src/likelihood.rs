@@ -24,6 +24,38 @@ pub struct LikelihoodField {
     vouching: Vouching,
     /// See [`score_scale`](Self::score_scale).
     score_scale: f64,
+    /// The grid the field would cover uncropped, and where this one's first column and row
+    /// lie on it (see [`cropped`](Self::cropped)): rays are walked on it.
+    extent: GridGeometry,
+    offset: (usize, usize),
+}
+
+/// A world-frame rectangle, metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    pub min: [f64; 2],
+    pub max: [f64; 2],
+}
+
+impl Bounds {
+    /// The smallest holding every finite point of `points` (`None` when there is none).
+    pub fn of(points: impl IntoIterator<Item = [f64; 2]>) -> Option<Bounds> {
+        let mut out: Option<Bounds> = None;
+        for p in points.into_iter().filter(|p| p[0].is_finite() && p[1].is_finite()) {
+            let b = out.get_or_insert(Bounds { min: p, max: p });
+            b.min = [b.min[0].min(p[0]), b.min[1].min(p[1])];
+            b.max = [b.max[0].max(p[0]), b.max[1].max(p[1])];
+        }
+        out
+    }
+
+    /// Grown by `margin` on every side.
+    pub fn grown(self, margin: f64) -> Bounds {
+        Bounds {
+            min: [self.min[0] - margin, self.min[1] - margin],
+            max: [self.max[0] + margin, self.max[1] + margin],
+        }
+    }
 }
 
 /// The cell size and spread that match scores are measured against (the mapper's defaults).
@@ -62,6 +94,23 @@ impl LikelihoodField {
         Self::with_distances(points, resolution, sigma, margin).0
     }
 
+    /// [`new`](Self::new), only the part of it about `keep` (the cells some way around it
+    /// too): every cell within `keep` holds what the whole field holds there, and so does it
+    /// once [`with_unknown`](Self::with_unknown) has marked unknown space, the same rays
+    /// marking it (a ray is walked on the whole field's grid and left out when an end is off
+    /// it). Its coarse cells ([`max_pooled`](Self::max_pooled) by up to 4) about `keep` are
+    /// the whole field's too. Beyond the crop the field is unknown, as beyond the whole
+    /// field: a field to match a scan against needs to hold only where the scan can land.
+    pub fn cropped(
+        points: &[[f64; 2]],
+        resolution: f64,
+        sigma: f64,
+        margin: f64,
+        keep: Bounds,
+    ) -> LikelihoodField {
+        Self::build(points, resolution, sigma, margin, Some(keep)).0
+    }
+
     /// [`new`](Self::new), and the squared distance from each cell's centre to the nearest
     /// point (infinite beyond the field's reach).
     pub(crate) fn with_distances(
@@ -70,41 +119,87 @@ impl LikelihoodField {
         sigma: f64,
         margin: f64,
     ) -> (LikelihoodField, Vec<f64>) {
-        let (mut minx, mut miny, mut maxx, mut maxy) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        Self::build(points, resolution, sigma, margin, None)
+    }
+
+    /// The field (over the part of it about `keep`, if given), and its squared distances.
+    fn build(
+        points: &[[f64; 2]],
+        resolution: f64,
+        sigma: f64,
+        margin: f64,
+        keep: Option<Bounds>,
+    ) -> (LikelihoodField, Vec<f64>) {
         let finite = |p: &&[f64; 2]| p[0].is_finite() && p[1].is_finite();
-        for p in points.iter().filter(finite) {
-            minx = minx.min(p[0]);
-            miny = miny.min(p[1]);
-            maxx = maxx.max(p[0]);
-            maxy = maxy.max(p[1]);
-        }
-        if !points.iter().any(|p| finite(&p)) {
-            (minx, miny, maxx, maxy) = (0.0, 0.0, 0.0, 0.0);
-        }
-        let origin_x = ((minx - margin) / resolution).floor() * resolution;
-        let origin_y = ((miny - margin) / resolution).floor() * resolution;
-        let width = (((maxx + margin) - origin_x) / resolution).ceil() as usize + 1;
-        let height = (((maxy + margin) - origin_y) / resolution).ceil() as usize + 1;
-        let geometry = GridGeometry { resolution, width, height, origin_x, origin_y };
+        let b = Bounds::of(points.iter().copied()).unwrap_or(Bounds { min: [0.0; 2], max: [0.0; 2] });
+        let origin_x = ((b.min[0] - margin) / resolution).floor() * resolution;
+        let origin_y = ((b.min[1] - margin) / resolution).floor() * resolution;
+        let width = (((b.max[0] + margin) - origin_x) / resolution).ceil() as usize + 1;
+        let height = (((b.max[1] + margin) - origin_y) / resolution).ceil() as usize + 1;
+        let extent = GridGeometry { resolution, width, height, origin_x, origin_y };
         let reach = (3.0 * sigma / resolution).ceil() as i64;
         let k = 1.0 / (2.0 * sigma * sigma);
         let mut field = LikelihoodField {
-            geometry,
+            geometry: extent,
             values: Vec::new(),
             unknown: 0.0,
             k,
             reach: reach as f64 * resolution,
             vouching: Vouching::default(),
             score_scale: perfect_score(REFERENCE.0, REFERENCE.1) / perfect_score(resolution, sigma),
+            extent,
+            offset: (0, 0),
         };
+        if let Some(keep) = keep {
+            (field.geometry, field.offset) = field.crop(keep);
+        }
         field.vouching = field.tabulate_vouching();
+        let geometry = field.geometry;
+        let (width, height) = (geometry.width, geometry.height);
         // Distance to the nearest point, by brushing each point's neighbourhood.
         let mut d2 = vec![f64::INFINITY; width * height];
-        for p in points.iter().filter(finite) {
+        let near = field.near(field.reach + resolution);
+        let reaches = |p: &&[f64; 2]| {
+            p[0] >= near.min[0] && p[0] <= near.max[0] && p[1] >= near.min[1] && p[1] <= near.max[1]
+        };
+        for p in points.iter().filter(finite).filter(reaches) {
             field.brush(&mut d2, *p, |_| {});
         }
         let values = d2.iter().map(|&d| field.value_at(d)).collect();
         (LikelihoodField { values, ..field }, d2)
+    }
+
+    /// The part of the whole grid (`self.extent`) that [`cropped`](Self::cropped) keeps about
+    /// `keep`, and its first column and row on the whole grid: `keep`'s cells and the cells
+    /// that decide their values and marks (the distance to unseen space looks as far as its
+    /// cap), the edges on multiples of 4 cells from the whole grid's so that coarse cells are
+    /// the same blocks of fine ones, and one coarse cell more.
+    fn crop(&self, keep: Bounds) -> (GridGeometry, (usize, usize)) {
+        let e = self.extent;
+        let pad = i64::from(self.unseen_cap() / crate::distance::STEP) + 4;
+        let column = |x: f64| floor_index((x - e.origin_x) / e.resolution);
+        let row = |y: f64| floor_index((y - e.origin_y) / e.resolution);
+        let down = |v: i64, n: usize| (v.div_euclid(4) * 4).clamp(0, n as i64) as usize;
+        let up = |v: i64, n: usize| ((v + 1 + 3).div_euclid(4) * 4).clamp(0, n as i64) as usize;
+        let (x0, x1) = (down(column(keep.min[0]) - pad, e.width), up(column(keep.max[0]) + pad, e.width));
+        let (y0, y1) = (down(row(keep.min[1]) - pad, e.height), up(row(keep.max[1]) + pad, e.height));
+        let (x1, y1) = (x1.max(x0 + 1).min(e.width), y1.max(y0 + 1).min(e.height));
+        let (x0, y0) = (x0.min(x1 - 1), y0.min(y1 - 1));
+        let g = GridGeometry {
+            resolution: e.resolution,
+            width: x1 - x0,
+            height: y1 - y0,
+            origin_x: e.origin_x + x0 as f64 * e.resolution,
+            origin_y: e.origin_y + y0 as f64 * e.resolution,
+        };
+        (g, (x0, y0))
+    }
+
+    /// The grid's rectangle in the world, grown by `margin`.
+    fn near(&self, margin: f64) -> Bounds {
+        let g = &self.geometry;
+        let far = [g.origin_x + g.width as f64 * g.resolution, g.origin_y + g.height as f64 * g.resolution];
+        Bounds { min: [g.origin_x, g.origin_y], max: far }.grown(margin)
     }
 
     /// The cells within reach of `p` whose squared distance `p` shortens, shortened;
@@ -180,8 +275,13 @@ impl LikelihoodField {
     pub(crate) fn with_unknown_mask(mut self, rays: &[Segment]) -> (LikelihoodField, Vec<bool>, Vec<u32>) {
         let g = self.geometry;
         let mut seen = vec![false; g.len()];
+        // A ray that passes the grid by (a cropped one's, mostly) marks nothing on it.
+        let near = self.near(g.resolution);
         for (a, b) in rays {
-            self.see(&mut seen, *a, *b, |_| {});
+            let (lo, hi) = ([a[0].min(b[0]), a[1].min(b[1])], [a[0].max(b[0]), a[1].max(b[1])]);
+            if hi[0] >= near.min[0] && lo[0] <= near.max[0] && hi[1] >= near.min[1] && lo[1] <= near.max[1] {
+                self.see(&mut seen, *a, *b, |_| {});
+            }
         }
         let unseen: Vec<bool> = seen.iter().map(|s| !s).collect();
         let to_unseen = crate::distance::chamfer(&unseen, g.width, g.height, self.unseen_cap());
@@ -198,8 +298,8 @@ impl LikelihoodField {
     /// wall's surface on both sides of the hit), unless an end is off the grid; `newly` is
     /// told the index of each cell that was not seen before.
     pub(crate) fn see(&self, seen: &mut [bool], a: [f64; 2], b: [f64; 2], mut newly: impl FnMut(usize)) {
-        let g = self.geometry;
-        let (Some((x0, y0)), Some((x1, y1))) = (g.cell_of(a[0], a[1]), g.cell_of(b[0], b[1])) else {
+        let (g, e) = (self.geometry, self.extent);
+        let (Some((x0, y0)), Some((x1, y1))) = (e.cell_of(a[0], a[1]), e.cell_of(b[0], b[1])) else {
             return;
         };
         let mut mark = |i: usize| {
@@ -208,13 +308,24 @@ impl LikelihoodField {
                 newly(i);
             }
         };
-        crate::raster::line_indices(x0, y0, x1, y1, g.width, &mut mark);
+        // A cell of the whole grid, on this one.
+        let (ox, oy) = (self.offset.0 as i64, self.offset.1 as i64);
+        let here = |x: i64, y: i64| {
+            let (x, y) = (x - ox, y - oy);
+            (x >= 0 && y >= 0 && (x as usize) < g.width && (y as usize) < g.height)
+                .then(|| y as usize * g.width + x as usize)
+        };
+        if (g.width, g.height) == (e.width, e.height) {
+            crate::raster::line_indices(x0, y0, x1, y1, g.width, &mut mark);
+        } else {
+            let (columns, rows) = (ox as usize..ox as usize + g.width, oy as usize..oy as usize + g.height);
+            crate::raster::line_indices_in((x0, y0), (x1, y1), columns, rows, &mut mark);
+        }
         // The wall's surface on both sides of the hit.
         let (x1, y1) = (x1 as i64, y1 as i64);
         for (ex, ey) in [(-1, 0), (1, 0), (0, -1), (0, 1)] {
-            let (nx, ny) = (x1 + ex, y1 + ey);
-            if nx >= 0 && ny >= 0 && (nx as usize) < g.width && (ny as usize) < g.height {
-                mark(ny as usize * g.width + nx as usize);
+            if let Some(i) = here(x1 + ex, y1 + ey) {
+                mark(i);
             }
         }
     }
@@ -383,6 +494,8 @@ impl LikelihoodField {
             reach: self.reach,
             vouching: Vouching::default(),
             score_scale: self.score_scale,
+            extent: geometry,
+            offset: (0, 0),
         }
     }
 }
@@ -409,6 +522,65 @@ mod tests {
             proptest::prop_assert_eq!(bits(f.sample(x, y)), bits(expected));
             let known = corners.iter().all(|&v| v >= 0.0);
             proptest::prop_assert_eq!(f.sample_known(x, y).map(bits), known.then(|| bits(expected)));
+        }
+
+        /// A cropped field holds the whole field's values, unknown marks and coarse cells
+        /// over what it was asked to keep, wherever that lies (partly off the field too).
+        #[test]
+        fn a_cropped_field_is_the_whole_field_where_it_keeps(
+            clutter in proptest::collection::vec((-3.0f64..3.0, -3.0f64..3.0), 0..40),
+            radius in 0.5f64..3.0,
+            laser in (-0.4f64..0.4, -0.4f64..0.4),
+            corner in (-5.0f64..4.0, -5.0f64..4.0),
+            size in (0.0f64..3.0, 0.0f64..3.0),
+        ) {
+            // A round room, densely seen from inside (its walls every 2 cm), and some clutter.
+            let n = (std::f64::consts::TAU * radius / 0.02) as usize;
+            let mut walls: Vec<[f64; 2]> = (0..n)
+                .map(|i| i as f64 * std::f64::consts::TAU / n as f64)
+                .map(|a| [radius * a.cos(), radius * a.sin()])
+                .collect();
+            walls.extend(clutter.iter().map(|&(x, y)| [x, y]));
+            let mut rays: Vec<Segment> = walls.iter().map(|&w| ([laser.0, laser.1], w)).collect();
+            rays.push(([laser.0, laser.1], [laser.0 + 40.0, laser.1])); // its end is off the field
+            let keep = Bounds { min: [corner.0, corner.1], max: [corner.0 + size.0, corner.1 + size.1] };
+            let whole = LikelihoodField::new(&walls, 0.05, 0.07, 0.5).with_unknown(&rays);
+            let part = LikelihoodField::cropped(&walls, 0.05, 0.07, 0.5, keep).with_unknown(&rays);
+            proptest::prop_assert_eq!(part.extent, whole.geometry);
+            let (g, (ox, oy)) = (part.geometry, part.offset);
+            proptest::prop_assert!(g.width <= whole.geometry.width && g.height <= whole.geometry.height);
+            // Whether cell (x, y) of `field` overlaps the part kept.
+            let kept = |field: &LikelihoodField, x: usize, y: usize| {
+                let r = field.geometry.resolution;
+                let (x0, y0) = (field.geometry.origin_x + x as f64 * r, field.geometry.origin_y + y as f64 * r);
+                x0 + r > keep.min[0] && x0 < keep.max[0] && y0 + r > keep.min[1] && y0 < keep.max[1]
+            };
+            let mut compared = 0;
+            for y in 0..g.height {
+                for x in 0..g.width {
+                    if !kept(&part, x, y) {
+                        continue;
+                    }
+                    let (a, b) = (part.cell(x as i64, y as i64), whole.cell((x + ox) as i64, (y + oy) as i64));
+                    proptest::prop_assert!((a - b).abs() < 1e-6 && (a < 0.0) == (b < 0.0), "{x} {y}: {a} {b}");
+                    compared += 1;
+                }
+            }
+            let (cp, cw) = (part.max_pooled(4), whole.max_pooled(4));
+            for y in 0..cp.geometry.height {
+                for x in 0..cp.geometry.width {
+                    if kept(&cp, x, y) {
+                        let (a, b) = (cp.cell(x as i64, y as i64), cw.cell((x + ox / 4) as i64, (y + oy / 4) as i64));
+                        proptest::prop_assert!((a - b).abs() < 1e-6, "coarse {x} {y}: {a} {b}");
+                    }
+                }
+            }
+            // Unless the part to keep is off the field altogether, some of it was compared.
+            let on = |lo: f64, hi: f64, o: f64, n: usize| hi > o && lo < o + n as f64 * 0.05;
+            let w = whole.geometry;
+            if on(keep.min[0], keep.max[0], w.origin_x, w.width) && on(keep.min[1], keep.max[1], w.origin_y, w.height) {
+                proptest::prop_assert!(compared > 0);
+            }
         }
 
         /// The tabulated vouching is the worked-out one, value for value.

@@ -5,7 +5,7 @@ use rfidbot_msgs::{LaserScan, Pose2, Time, normalize_angle};
 
 use crate::calibration::OdometryCalibration;
 use crate::graph::{Edge, diagonal, in_frame, optimize};
-use crate::likelihood::{LikelihoodField, Segment};
+use crate::likelihood::{Bounds, LikelihoodField, Segment};
 use crate::local_field::LocalField;
 use crate::matcher::{Match, Window, correlative, hessian, refine, weak_prior};
 use crate::uncertainty::{Adjacency, Drift, Uncertainty};
@@ -745,10 +745,9 @@ impl Mapper {
         // loop back).
         let uncertainty = self.adjacency.between(j, k);
         let window = self.loop_window(uncertainty, o.loop_window);
-        let field =
-            LikelihoodField::new(&map, o.resolution, o.sigma, window.linear + 1.0).with_unknown(&seen);
-        let coarse = field.max_pooled(4);
         let points = &self.nodes[k].points;
+        let field = closure_field(&map, &seen, points, me, window, &o);
+        let coarse = field.max_pooled(4);
         // The spread is measured within the window, so a narrow window asks for a narrower
         // spread: a quarter of the window at most.
         let max_spread = o.loop_max_spread.min(window.linear / 4.0);
@@ -800,9 +799,9 @@ impl Mapper {
     /// trusted, and the kernel would all but ignore a closure metres from the graph's poses.
     fn try_wide_closure(&mut self, j: usize, k: usize, map: &[[f64; 2]], seen: &[Segment], wide: Window) {
         let o = &self.options;
-        let field = LikelihoodField::new(map, o.resolution, o.sigma, wide.linear + 1.0).with_unknown(seen);
-        let coarse = field.max_pooled(4);
         let me = self.nodes[k].pose;
+        let field = closure_field(map, seen, &self.nodes[k].points, me, wide, o);
+        let coarse = field.max_pooled(4);
         let max_spread = o.loop_max_spread.min(wide.linear / 4.0);
         let Ok((pose, information)) =
             closure_search(&field, &coarse, &self.nodes[k].points, me, wide, true, max_spread, o)
@@ -1022,6 +1021,40 @@ enum Rejection {
     NotFound,
     /// Poses far apart fit nearly as well, or the match pins too little (a corridor).
     Ambiguous,
+}
+
+/// The field of a closure's map (walls `map`, seen `seen`) for matching `points` about `guess`
+/// in `window`: only where they can land (the whole map's field is a few times larger).
+fn closure_field(
+    map: &[[f64; 2]],
+    seen: &[Segment],
+    points: &[[f64; 2]],
+    guess: Pose2,
+    window: Window,
+    o: &MapperOptions,
+) -> LikelihoodField {
+    let margin = window.linear + 1.0;
+    match landing(points, guess, window) {
+        Some(keep) => LikelihoodField::cropped(map, o.resolution, o.sigma, margin, keep),
+        None => LikelihoodField::new(map, o.resolution, o.sigma, margin),
+    }
+    .with_unknown(seen)
+}
+
+/// Where `points` (robot frame) can land when matched about `guess` in `window`: the search
+/// goes a coarse step past the window's edges (turns of up to 0.04 rad) and the refinement
+/// moves on from its best, so turns 0.1 rad past it and shifts a metre past it are held.
+fn landing(points: &[[f64; 2]], guess: Pose2, window: Window) -> Option<Bounds> {
+    let turn = window.angular + 0.1;
+    let reach = points.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max);
+    let at = |theta: f64| {
+        let (s, c) = theta.sin_cos();
+        points.iter().map(move |p| [guess.x + c * p[0] - s * p[1], guess.y + s * p[0] + c * p[1]])
+    };
+    let ends = at(guess.theta - turn).chain(at(guess.theta)).chain(at(guess.theta + turn));
+    // Each point's arc bulges from the chords between those three by its sagitta at most.
+    let sagitta = reach * (1.0 - (turn / 2.0).cos());
+    Bounds::of(ends).map(|b| b.grown(window.linear + 1.0 + sagitta))
 }
 
 /// A loop-closure match of `points` about `guess` in `window` against `field`: the correlative

@@ -57,6 +57,98 @@ pub fn line_indices(x0: usize, y0: usize, x1: usize, y1: usize, width: usize, mu
     }
 }
 
+/// [`line_indices`] on the part of a grid that is its columns `columns` and rows `rows`,
+/// stored row-major (`columns.len()` wide): the cells of the line from `(x0, y0)` to
+/// `(x1, y1)` (cells of the whole grid) that lie in the part, in order, as indices into it.
+/// The walk starts where the line enters the part, not at its start: Bresenham's error term
+/// has a closed form, so the cell and the error at any step are worked out directly.
+pub fn line_indices_in(
+    (x0, y0): (usize, usize),
+    (x1, y1): (usize, usize),
+    columns: std::ops::Range<usize>,
+    rows: std::ops::Range<usize>,
+    mut visit: impl FnMut(usize),
+) {
+    let inside = |x: usize, y: usize| columns.contains(&x) && rows.contains(&y);
+    if inside(x0, y0) && inside(x1, y1) {
+        // The whole line is (most are: the short ones).
+        let (cx, cy) = (columns.start, rows.start);
+        return line_indices(x0 - cx, y0 - cy, x1 - cx, y1 - cy, columns.len(), visit);
+    }
+    if x0.max(x1) < columns.start
+        || x0.min(x1) >= columns.end
+        || y0.max(y1) < rows.start
+        || y0.min(y1) >= rows.end
+    {
+        return;
+    }
+    let (a, b) = (x1.abs_diff(x0) as i64, y1.abs_diff(y0) as i64);
+    let (sx, sy): (i64, i64) = (if x0 < x1 { 1 } else { -1 }, if y0 < y1 { 1 } else { -1 });
+    let x_major = a >= b;
+    let (major, minor) = if x_major { (a, b) } else { (b, a) };
+    // After k steps along the major axis, the other has taken this many (the walk steps it
+    // when twice the error passes the major length; by induction on k, this is the count).
+    let taken = |k: i64| if major == 0 { 0 } else { (2 * minor * k + major) / (2 * major) };
+    let at = |k: i64| {
+        let m = taken(k);
+        if x_major {
+            (x0 as i64 + sx * k, y0 as i64 + sy * m)
+        } else {
+            (x0 as i64 + sx * m, y0 as i64 + sy * k)
+        }
+    };
+    // The steps whose cell is in the part: an interval, each coordinate being monotonic in the
+    // step. The first step at or past which `past` holds (it holds from some step on).
+    let first = |past: &dyn Fn(i64) -> bool| {
+        let (mut lo, mut hi) = (0, major + 1);
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if past(mid) { hi = mid } else { lo = mid + 1 }
+        }
+        lo
+    };
+    let (mut from, mut to) = (0, major + 1);
+    for (axis, s, range) in [(0, sx, &columns), (1, sy, &rows)] {
+        let c = |k: i64| if axis == 0 { at(k).0 } else { at(k).1 };
+        let (lo, hi) = (range.start as i64, range.end as i64);
+        let (enter, leave) = if s > 0 {
+            (first(&|k| c(k) >= lo), first(&|k| c(k) >= hi))
+        } else {
+            (first(&|k| c(k) < hi), first(&|k| c(k) < lo))
+        };
+        (from, to) = (from.max(enter), to.min(leave));
+    }
+    if from >= to {
+        return;
+    }
+    let width = columns.len() as i64;
+    let (x, y) = at(from);
+    let mut i = (y - rows.start as i64) * width + (x - columns.start as i64);
+    let (step_x, step_y) = (sx, sy * width);
+    // The error after `from` steps, as the walk of `line_indices` keeps it.
+    let m = taken(from);
+    let mut err = if x_major { a * (1 + m) - b * (from + 1) } else { a * (from + 1) - b * (1 + m) };
+    for _ in from..to {
+        visit(i as usize);
+        let e2 = 2 * err;
+        if x_major {
+            err -= b;
+            i += step_x;
+            if e2 <= a {
+                err += a;
+                i += step_y;
+            }
+        } else {
+            err += a;
+            i += step_y;
+            if e2 >= -b {
+                err -= b;
+                i += step_x;
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -70,6 +162,26 @@ mod tests {
             line(x0 as i64, y0 as i64, x1 as i64, y1 as i64, |x, y| cells.push(y as usize * width + x as usize));
             let mut indices = vec![];
             line_indices(x0, y0, x1, y1, width, |i| indices.push(i));
+            prop_assert_eq!(indices, cells);
+        }
+
+        /// The walk on a part of the grid visits the cells of the whole line that are in it,
+        /// in the same order.
+        #[test]
+        fn a_part_sees_the_cells_of_the_line_in_it(
+            x0 in 0usize..80, y0 in 0usize..80, x1 in 0usize..80, y1 in 0usize..80,
+            cx in 0usize..80, cw in 1usize..40, cy in 0usize..80, ch in 1usize..40,
+        ) {
+            let (columns, rows) = (cx..cx + cw, cy..cy + ch);
+            let mut cells = vec![];
+            line(x0 as i64, y0 as i64, x1 as i64, y1 as i64, |x, y| {
+                let (x, y) = (x as usize, y as usize);
+                if columns.contains(&x) && rows.contains(&y) {
+                    cells.push((y - cy) * cw + (x - cx));
+                }
+            });
+            let mut indices = vec![];
+            line_indices_in((x0, y0), (x1, y1), columns, rows, |i| indices.push(i));
             prop_assert_eq!(indices, cells);
         }
     }
