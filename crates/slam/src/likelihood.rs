@@ -179,10 +179,13 @@ impl LikelihoodField {
         let pad = i64::from(self.unseen_cap() / crate::distance::STEP) + 4;
         let column = |x: f64| floor_index((x - e.origin_x) / e.resolution);
         let row = |y: f64| floor_index((y - e.origin_y) / e.resolution);
-        let down = |v: i64, n: usize| (v.div_euclid(4) * 4).clamp(0, n as i64) as usize;
-        let up = |v: i64, n: usize| ((v + 1 + 3).div_euclid(4) * 4).clamp(0, n as i64) as usize;
-        let (x0, x1) = (down(column(keep.min[0]) - pad, e.width), up(column(keep.max[0]) + pad, e.width));
-        let (y0, y1) = (down(row(keep.min[1]) - pad, e.height), up(row(keep.max[1]) + pad, e.height));
+        // (Saturating: a part to keep far off the grid, or not a number, is clamped onto it.)
+        let down = |v: i64, n: usize| (v.saturating_sub(pad).div_euclid(4) * 4).clamp(0, n as i64) as usize;
+        let up = |v: i64, n: usize| {
+            (v.saturating_add(pad + 4).div_euclid(4).saturating_mul(4)).clamp(0, n as i64) as usize
+        };
+        let (x0, x1) = (down(column(keep.min[0]), e.width), up(column(keep.max[0]), e.width));
+        let (y0, y1) = (down(row(keep.min[1]), e.height), up(row(keep.max[1]), e.height));
         let (x1, y1) = (x1.max(x0 + 1).min(e.width), y1.max(y0 + 1).min(e.height));
         let (x0, y0) = (x0.min(x1 - 1), y0.min(y1 - 1));
         let g = GridGeometry {
@@ -598,6 +601,27 @@ mod tests {
                     f.vouched_exactly(v, seen, du).to_bits()
                 );
             }
+        }
+    }
+
+    #[test]
+    fn a_part_to_keep_off_the_grid_or_not_a_number_is_clamped_onto_it() {
+        let walls = [[0.0, 0.0], [1.0, 0.5]];
+        let whole = LikelihoodField::new(&walls, 0.05, 0.07, 0.5);
+        for (min, max) in [
+            ([-1e300, -1e300], [1e300, 1e300]),
+            ([f64::NAN, 0.0], [f64::NAN, 1.0]),
+            ([1e6, 1e6], [1e6 + 1.0, 1e6 + 1.0]),
+            ([f64::NEG_INFINITY, 0.0], [f64::INFINITY, 0.0]),
+        ] {
+            let part = LikelihoodField::cropped(&walls, 0.05, 0.07, 0.5, Bounds { min, max });
+            let (g, w) = (part.geometry, whole.geometry);
+            assert!(
+                g.width >= 1 && g.height >= 1 && g.width <= w.width && g.height <= w.height,
+                "{min:?} {max:?}: {g:?}"
+            );
+            let part = part.with_unknown(&[([0.5, 0.2], [0.0, 0.0])]);
+            assert_eq!(part.values.len(), g.width * g.height);
         }
     }
 
