@@ -594,6 +594,22 @@ fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
 }
 
 #[test]
+fn the_laser_mount_survives_a_conversion_to_carmen() {
+    // The simulated URG sits 0.13 m ahead of the robot's centre, on /tf in the MCAP log. A
+    // CARMEN log has no /tf: its scans carry the laser's pose beside the odometry instead.
+    let (dir, log) = simulated_hallway("20");
+    let clf = dir.path().join("s.clf").display().to_string();
+    ok(&["convert", &log, &clf]);
+    let mount = "laser at x 0.130 m, y 0.000 m, 0.0° on the robot";
+    let (out, _) = ok(&["map", &log, "-o", dir.path().join("a").to_str().unwrap(), "-q"]);
+    assert!(out.contains(&format!("{mount} (the log's base_link → laser transform)")), "{out}");
+    let (out, _) = ok(&["map", &clf, "-o", dir.path().join("b").to_str().unwrap(), "-q"]);
+    assert!(out.contains(&format!("{mount} (the scans' laser poses in the log)")), "{out}");
+    let (out, _) = ok(&["map", &clf, "-o", dir.path().join("c").to_str().unwrap(), "-q", "--laser-x", "0.2"]);
+    assert!(out.contains("laser at x 0.200 m, y 0.000 m, 0.0° on the robot (--laser-x)"), "{out}");
+}
+
+#[test]
 fn heatmap_places_reads_on_the_path_and_locates_the_tags() {
     let (dir, log) = simulated_hallway("20");
     let out_dir = dir.path().join("hm");

@@ -162,6 +162,15 @@ fn is_flaser_shaped(scan: &LaserScan) -> bool {
 pub(crate) fn write(records: &[Record], out: &mut String) -> WriteReport {
     let mut report = WriteReport::default();
     let mut last_odom = Pose2::default();
+    // A scan's laser pose, when it has none of its own: the odometry moved by the laser's
+    // mount, as CARMEN's loggers write it (so the mount survives the conversion).
+    let mount = records
+        .iter()
+        .find_map(|r| match &r.message {
+            Message::Transform(t) if t.parent == "base_link" && t.child == "laser" => Some(t.pose),
+            _ => None,
+        })
+        .unwrap_or_default();
     for record in records {
         let t = exact_time(record.time);
         match (&record.message, record.topic.as_str()) {
@@ -173,7 +182,7 @@ pub(crate) fn write(records: &[Record], out: &mut String) -> WriteReport {
             }
             (Message::Scan(scan), topic @ (topics::SCAN | topics::REAR_SCAN)) => {
                 let odom = scan.odom.unwrap_or(last_odom);
-                let laser = scan.pose.unwrap_or(odom);
+                let laser = scan.pose.unwrap_or_else(|| odom.compose(&mount));
                 if is_flaser_shaped(scan) {
                     let name = if topic == topics::SCAN { "FLASER" } else { "RLASER" };
                     write!(out, "{name} {}", scan.ranges.len()).expect("writing to a String");
@@ -265,6 +274,41 @@ mod tests {
         assert_eq!(s.intensities.as_deref(), Some(&[10.0, 20.0, 30.0][..]));
         assert_eq!(s.odom, Some(Pose2::new(0.9, 1.9, 0.4)));
         assert_eq!(log.records[0].time.nanos(), 12_500_000_000);
+    }
+
+    #[test]
+    fn a_scan_without_a_laser_pose_is_written_with_the_odometry_moved_by_the_mount() {
+        let scan = LaserScan {
+            angle_min: -FRAC_PI_2,
+            angle_increment: PI / 179.0,
+            range_min: 0.0,
+            range_max: FLASER_RANGE_MAX,
+            ranges: vec![2.0; 180],
+            intensities: None,
+            odom: Some(Pose2::new(1.0, 2.0, FRAC_PI_2)),
+            pose: None,
+        };
+        let mount = rfidbot_msgs::Transform {
+            parent: "base_link".into(),
+            child: "laser".into(),
+            pose: Pose2::new(0.13, 0.0, 0.0),
+        };
+        let records = vec![
+            Record::new(Time::from_secs_f64(1.0), topics::TF, Message::Transform(mount)),
+            Record::new(Time::from_secs_f64(2.0), topics::SCAN, Message::Scan(scan)),
+        ];
+        let mut text = String::new();
+        write(&records, &mut text);
+        let log = read("x.clf", text.as_bytes(), ReadOptions::default()).unwrap();
+        let Some(Message::Scan(s)) =
+            log.records.iter().map(|r| &r.message).find(|m| matches!(m, Message::Scan(_)))
+        else {
+            panic!("{text}")
+        };
+        let laser = s.pose.expect("FLASER has a laser pose");
+        // Facing +y, the laser is 0.13 m up from the robot.
+        assert!((laser.x - 1.0).abs() < 1e-9 && (laser.y - 2.13).abs() < 1e-9, "{laser:?}");
+        assert_eq!(s.odom, Some(Pose2::new(1.0, 2.0, FRAC_PI_2)));
     }
 
     #[test]

@@ -31,7 +31,8 @@ pub struct MapArgs {
     #[arg(long, default_value_t = 0.05)]
     resolution: f64,
     /// The laser's distance ahead of the robot's centre, metres (default: the log's
-    /// base_link → laser transform, else 0)
+    /// base_link → laser transform; else the mount its scans' laser poses agree on, as
+    /// CARMEN logs record them beside the odometry; else 0. The summary says which)
     #[arg(long)]
     laser_x: Option<f64>,
     /// Readings beyond this are not used, metres
@@ -124,22 +125,14 @@ impl MapArgs {
         // The scans, the odometry, and the laser's mount (on /tf).
         let (log, _) = read_topics(&self.log, &self.read, &[topics::SCAN, topics::ODOM, topics::TF])?;
         let records = log.records;
-        let laser_x = self.laser_x.unwrap_or_else(|| {
-            records
-                .iter()
-                .find_map(|r| match &r.message {
-                    Message::Transform(t) if t.parent == "base_link" && t.child == "laser" => Some(t.pose.x),
-                    _ => None,
-                })
-                .unwrap_or(0.0)
-        });
+        let (laser, mount_source) = laser_mount(self.laser_x, &records);
         let scans = scans_with_odometry(&records);
         if scans.is_empty() {
             bail!("{} has no laser scans with odometry to map", self.log.display());
         }
         let options = MapperOptions {
             resolution: self.resolution,
-            laser: Pose2::new(laser_x, 0.0, 0.0),
+            laser,
             max_range: self.max_range,
             local_scans: self.local_scans.max(1),
             loop_score: self.loop_score,
@@ -246,9 +239,69 @@ impl MapArgs {
                 c.radians_learnt().to_degrees()
             );
         }
+        println!(
+            "laser at x {:.3} m, y {:.3} m, {:.1}° on the robot ({mount_source})",
+            laser.x,
+            laser.y,
+            laser.theta.to_degrees()
+        );
         println!("wrote map.pgm, map.yaml, map.png and trajectory.tum to {}", self.output.display());
         Ok(())
     }
+}
+
+/// Where the laser sits on the robot, and how that was found: `--laser-x` (straight ahead);
+/// else the log's base_link → laser transform; else the scans' own laser poses, where the log
+/// records them beside the odometry (CARMEN's `FLASER` and `ROBOTLASER1` do) and nearly all
+/// of them agree on one mount; else the robot's centre.
+fn laser_mount(laser_x: Option<f64>, records: &[Record]) -> (Pose2, &'static str) {
+    if let Some(x) = laser_x {
+        return (Pose2::new(x, 0.0, 0.0), "--laser-x");
+    }
+    let transform = records.iter().find_map(|r| match &r.message {
+        Message::Transform(t) if t.parent == "base_link" && t.child == "laser" => Some(t.pose),
+        _ => None,
+    });
+    if let Some(mount) = transform {
+        return (mount, "the log's base_link → laser transform");
+    }
+    let offsets: Vec<Pose2> = records
+        .iter()
+        .filter(|r| r.topic == topics::SCAN)
+        .filter_map(|r| match &r.message {
+            Message::Scan(s) => s.odom.zip(s.pose).map(|(odom, laser)| odom.between(&laser)),
+            _ => None,
+        })
+        .collect();
+    match agreed_mount(&offsets) {
+        Some(mount) => (mount, "the scans' laser poses in the log"),
+        None => (Pose2::default(), "at the centre: the log does not say"),
+    }
+}
+
+/// The mount the laser poses' offsets from the odometry agree on: their median, when at least
+/// 95 % of them lie within 1 cm and 0.01 rad of it (a log whose laser poses are zeros, or
+/// corrected poses beside raw odometry, agrees on nothing).
+fn agreed_mount(offsets: &[Pose2]) -> Option<Pose2> {
+    let finite = |p: &&Pose2| p.x.is_finite() && p.y.is_finite() && p.theta.is_finite();
+    let offsets: Vec<Pose2> = offsets.iter().filter(finite).copied().collect();
+    if offsets.is_empty() {
+        return None;
+    }
+    let median = |f: fn(&Pose2) -> f64| {
+        let mut v: Vec<f64> = offsets.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let mount = Pose2::new(median(|p| p.x), median(|p| p.y), median(|p| p.theta));
+    let agree = offsets
+        .iter()
+        .filter(|p| {
+            (p.x - mount.x).hypot(p.y - mount.y) <= 0.01
+                && rfidbot_msgs::normalize_angle(p.theta - mount.theta).abs() <= 0.01
+        })
+        .count();
+    (agree * 100 >= offsets.len() * 95).then_some(mount)
 }
 
 /// A PNG of the map with the trajectory in red.
@@ -464,5 +517,56 @@ mod tests {
         ];
         let xs: Vec<f64> = scans_with_odometry(&records).iter().map(|(_, o, _)| o.x).collect();
         assert_eq!(xs, vec![1.5, 1.25]);
+    }
+
+    #[test]
+    fn a_mount_the_laser_poses_agree_on_is_theirs_and_none_otherwise() {
+        let mount = Pose2::new(0.13, -0.02, 0.01);
+        let mut offsets: Vec<Pose2> =
+            (0..100).map(|i| Pose2::new(0.13 + 0.001 * (i % 3) as f64, -0.02, 0.01)).collect();
+        offsets.extend([Pose2::new(5.0, 1.0, 2.0), Pose2::new(f64::NAN, 0.0, 0.0)]);
+        let found = agreed_mount(&offsets).expect("they agree");
+        assert!(found.between(&mount).x.abs() < 0.002 && (found.y - mount.y).abs() < 1e-9, "{found:?}");
+        // Laser poses that are the odometry: a mount at the centre.
+        assert_eq!(agreed_mount(&[Pose2::default(); 10]), Some(Pose2::default()));
+        // Laser poses that are zeros beside odometry that moves: nothing agreed.
+        let scattered: Vec<Pose2> =
+            (0..50).map(|i| Pose2::new(i as f64 * 0.3, -(i as f64) * 0.1, 0.05 * i as f64)).collect();
+        assert_eq!(agreed_mount(&scattered), None);
+        assert_eq!(agreed_mount(&[]), None);
+    }
+
+    #[test]
+    fn the_command_line_then_the_transform_then_the_laser_poses_say_where_the_laser_is() {
+        let scan = |odom: Pose2, laser: Pose2| {
+            let s = rfidbot_msgs::LaserScan {
+                angle_min: 0.0,
+                angle_increment: 0.01,
+                range_min: 0.0,
+                range_max: 5.0,
+                ranges: vec![1.0; 3],
+                intensities: None,
+                odom: Some(odom),
+                pose: Some(laser),
+            };
+            Record::new(Time::from_secs_f64(1.0), topics::SCAN, Message::Scan(s))
+        };
+        let odom = Pose2::new(1.0, 2.0, 0.5);
+        let records = vec![scan(odom, odom.compose(&Pose2::new(0.2, 0.0, 0.0)))];
+        let (mount, source) = laser_mount(None, &records);
+        assert!((mount.x - 0.2).abs() < 1e-9 && source.contains("laser poses"), "{mount:?} {source}");
+        assert_eq!(laser_mount(Some(0.3), &records).0, Pose2::new(0.3, 0.0, 0.0));
+        let tf = rfidbot_msgs::Transform {
+            parent: "base_link".into(),
+            child: "laser".into(),
+            pose: Pose2::new(0.1, 0.0, 0.0),
+        };
+        let mut with_tf = records.clone();
+        with_tf.push(Record::new(Time::from_secs_f64(0.5), topics::TF, Message::Transform(tf)));
+        assert_eq!(
+            laser_mount(None, &with_tf),
+            (Pose2::new(0.1, 0.0, 0.0), "the log's base_link → laser transform")
+        );
+        assert_eq!(laser_mount(None, &[]).0, Pose2::default());
     }
 }
