@@ -164,13 +164,7 @@ pub(crate) fn write(records: &[Record], out: &mut String) -> WriteReport {
     let mut last_odom = Pose2::default();
     // A scan's laser pose, when it has none of its own: the odometry moved by the laser's
     // mount, as CARMEN's loggers write it (so the mount survives the conversion).
-    let mount = records
-        .iter()
-        .find_map(|r| match &r.message {
-            Message::Transform(t) if t.parent == "base_link" && t.child == "laser" => Some(t.pose),
-            _ => None,
-        })
-        .unwrap_or_default();
+    let mount = crate::laser_mount(records).unwrap_or_default();
     for record in records {
         let t = exact_time(record.time);
         match (&record.message, record.topic.as_str()) {

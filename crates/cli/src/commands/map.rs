@@ -258,11 +258,7 @@ fn laser_mount(laser_x: Option<f64>, records: &[Record]) -> (Pose2, &'static str
     if let Some(x) = laser_x {
         return (Pose2::new(x, 0.0, 0.0), "--laser-x");
     }
-    let transform = records.iter().find_map(|r| match &r.message {
-        Message::Transform(t) if t.parent == "base_link" && t.child == "laser" => Some(t.pose),
-        _ => None,
-    });
-    if let Some(mount) = transform {
+    if let Some(mount) = rfidbot_logs::laser_mount(records) {
         return (mount, "the log's base_link → laser transform");
     }
     let offsets: Vec<Pose2> = records
