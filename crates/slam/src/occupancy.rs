@@ -4,6 +4,7 @@
 use rfidbot_gridmap::{GridGeometry, OccupancyMap};
 use rfidbot_msgs::Pose2;
 
+use crate::likelihood::Bounds;
 use crate::mapper::Mapper;
 
 /// Renders the mapper's scans at their poses into an occupancy map.
@@ -11,7 +12,6 @@ pub fn render(mapper: &Mapper) -> OccupancyMap {
     let o = mapper.options();
     let r = o.resolution;
     let mut beams: Vec<(Pose2, [f64; 2], bool)> = Vec::new();
-    let (mut minx, mut miny, mut maxx, mut maxy) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
     for n in mapper.nodes() {
         let laser = n.pose.compose(&o.laser);
         let limit = f64::from(n.scan.range_max) - 1e-3;
@@ -29,16 +29,10 @@ pub fn render(mapper: &Mapper) -> OccupancyMap {
                 continue;
             };
             let end = laser.compose(&Pose2::new(length * a.cos(), length * a.sin(), 0.0));
-            for p in [[laser.x, laser.y], [end.x, end.y]] {
-                minx = minx.min(p[0]);
-                miny = miny.min(p[1]);
-                maxx = maxx.max(p[0]);
-                maxy = maxy.max(p[1]);
-            }
             beams.push((laser, [end.x, end.y], hit));
         }
     }
-    if beams.is_empty() {
+    let Some(b) = Bounds::of(beams.iter().flat_map(|(from, to, _)| [[from.x, from.y], *to])) else {
         return OccupancyMap::unknown(GridGeometry {
             resolution: r,
             width: 1,
@@ -46,11 +40,11 @@ pub fn render(mapper: &Mapper) -> OccupancyMap {
             origin_x: 0.0,
             origin_y: 0.0,
         });
-    }
-    let origin_x = ((minx - 1.0) / r).floor() * r;
-    let origin_y = ((miny - 1.0) / r).floor() * r;
-    let width = ((maxx + 1.0 - origin_x) / r).ceil() as usize;
-    let height = ((maxy + 1.0 - origin_y) / r).ceil() as usize;
+    };
+    let origin_x = ((b.min[0] - 1.0) / r).floor() * r;
+    let origin_y = ((b.min[1] - 1.0) / r).floor() * r;
+    let width = ((b.max[0] + 1.0 - origin_x) / r).ceil() as usize;
+    let height = ((b.max[1] + 1.0 - origin_y) / r).ceil() as usize;
     let g = GridGeometry { resolution: r, width, height, origin_x, origin_y };
     let mut logodds = vec![0f32; g.len()];
     let mut touched = vec![false; g.len()];
