@@ -610,6 +610,69 @@ fn the_laser_mount_survives_a_conversion_to_carmen() {
 }
 
 #[test]
+fn a_raw_laser_log_maps_as_its_twin_with_poses_and_reads_its_mount() {
+    // The same 150 Intel scans as `FLASER` lines (the pose in each) and as `RAWLASER1` lines
+    // (no pose: the odometry from the `ODOM` lines, at the same times).
+    let Some(drift) = shared("intel-drift.clf.gz") else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let clf = dir.path().join("all.clf");
+    ok(&["convert", &drift, clf.to_str().unwrap()]);
+    let all = std::fs::read_to_string(&clf).unwrap();
+    let (mut flaser, mut raw) = (String::new(), String::new());
+    for line in all.lines().filter(|l| !l.starts_with('#')).take(300) {
+        flaser.push_str(line);
+        flaser.push('\n');
+        let f: Vec<&str> = line.split_whitespace().collect();
+        if f[0] == "FLASER" {
+            let n: usize = f[1].parse().unwrap();
+            let (ranges, trailer) = (&f[2..2 + n], &f[2 + n + 6..]);
+            // FLASER's geometry written out: 180 readings from −90° at 1°, the SICK's 81.83 m.
+            raw.push_str(&format!(
+                "RAWLASER1 0 {} {} {} 81.83 0.01 0 {n} {} 0 {}\n",
+                -std::f64::consts::FRAC_PI_2,
+                std::f64::consts::PI,
+                std::f64::consts::PI / 180.0,
+                ranges.join(" "),
+                trailer.join(" ")
+            ));
+        } else {
+            raw.push_str(line);
+            raw.push('\n');
+        }
+    }
+    assert_eq!(raw.matches("RAWLASER1").count(), 150);
+    let write = |name: &str, text: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        path.display().to_string()
+    };
+    let map = |log: &str, out: &str| {
+        let out_dir = dir.path().join(out);
+        let (stdout, _) = ok(&["map", log, "-o", out_dir.to_str().unwrap(), "-q"]);
+        (stdout, std::fs::read_to_string(out_dir.join("trajectory.tum")).unwrap())
+    };
+    let (_, with_poses) = map(&write("flaser.clf", &flaser), "a");
+    let (out, without) = map(&write("raw.log", &raw), "b");
+    assert!(out.contains("mapped 150 scans"), "{out}");
+    assert_eq!(with_poses, without, "the same scans and odometry, the same trajectory");
+    // CARMEN's logger writes both for every scan: the posed ones are mapped, once each.
+    let both = write("both.log", &format!("{flaser}{raw}"));
+    let (out, twice) = map(&both, "c");
+    assert!(out.contains("mapped 150 scans"), "{out}");
+    assert_eq!(twice, with_poses);
+    // Without poses, the mount comes from the PARAM lines.
+    let param =
+        "PARAM robot_frontlaser_offset 0.1 nohost 0\nPARAM robot_frontlaser_side_offset 0.02 nohost 0\n";
+    let (out, _) = map(&write("param.log", &format!("{param}{raw}")), "d");
+    assert!(
+        out.contains(
+            "laser at x 0.100 m, y 0.020 m, 0.0° on the robot (the log's base_link → laser transform)"
+        ),
+        "{out}"
+    );
+}
+
+#[test]
 fn heatmap_places_reads_on_the_path_and_locates_the_tags() {
     let (dir, log) = simulated_hallway("20");
     let out_dir = dir.path().join("hm");

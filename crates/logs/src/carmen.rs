@@ -1,8 +1,16 @@
 //! CARMEN logs (`.clf`, `.log`, optionally gzipped).
 //!
 //! Read: `FLASER`/`RLASER` (180 readings over 180° at 1°, no field of view in the line),
-//! `ROBOTLASER1` (its own angles and remissions), `ODOM`, `TRUEPOS`. `PARAM`, `SYNC`, `NEFF`
-//! and any other message are skipped and counted. The record time is the `ipc_timestamp`.
+//! `ROBOTLASER1` (its own angles and remissions), `RAWLASER1`/`RAWLASER2` (the laser alone,
+//! no pose: the odometry comes from `ODOM`), `ODOM`, `TRUEPOS`, and the front laser's mount
+//! (`PARAM robot_frontlaser_offset`, `_side_offset`, `_angular_offset`). `SYNC`, `NEFF`, other
+//! `PARAM`s and any other message are skipped and counted. The record time is the
+//! `ipc_timestamp`.
+//!
+//! CARMEN's logger writes a `RAWLASER1` *and* a `ROBOTLASER1` for every front scan; a log
+//! with both keeps the `ROBOTLASER1`s (they carry the poses) and counts the `RAWLASER1`s as
+//! skipped. The mount's `PARAM`s become a `base_link → laser` transform on `/tf` only when
+//! the scans carry no laser pose of their own (the poses say where the laser was).
 //!
 //! `FLASER` lines carry no maximum range; the SICK LMS these logs come from saturates at
 //! 81.83 m ("no return"), so scans read from them have `range_max` = 81.83 and readings at or
@@ -21,7 +29,82 @@ pub(crate) const FLASER_RANGE_MAX: f32 = 81.83;
 const HOST: &str = "rfidbot";
 
 pub(crate) fn read(source: &str, bytes: &[u8], options: ReadOptions) -> Result<Log, ReadError> {
-    read_lines(source, bytes, options, parse_line)
+    let mut mount = MountParams::default();
+    let mut log = read_lines(source, bytes, options, |line, out| parse_line(line, out, &mut mount))?;
+    keep_posed_scans(&mut log);
+    mount.apply(&mut log);
+    Ok(log)
+}
+
+/// A laser line without poses (`RAWLASER1`/`2`) is on the scan topics with neither pose;
+/// `FLASER`, `RLASER` and `ROBOTLASER1` always have both. Where one topic has both kinds,
+/// they are the same laser's scans twice: the posed ones are kept.
+fn keep_posed_scans(log: &mut Log) {
+    for (topic, raw) in [(topics::SCAN, "RAWLASER1"), (topics::REAR_SCAN, "RAWLASER2")] {
+        let is_scan = |r: &Record, posed: bool| {
+            r.topic == topic && matches!(&r.message, Message::Scan(s) if s.pose.is_some() == posed)
+        };
+        if log.records.iter().any(|r| is_scan(r, true)) {
+            let before = log.records.len();
+            log.records.retain(|r| !is_scan(r, false));
+            for _ in log.records.len()..before {
+                log.report.skip(format!("carmen {raw} (the same scans again, without poses)"));
+            }
+        }
+    }
+}
+
+/// The front laser's mount as the log's `PARAM` lines give it.
+#[derive(Default)]
+struct MountParams {
+    forward: Option<f64>,
+    side: Option<f64>,
+    angle: Option<f64>,
+    lines: usize,
+}
+
+impl MountParams {
+    const FORWARD: &str = "robot_frontlaser_offset";
+    const SIDE: &str = "robot_frontlaser_side_offset";
+    const ANGLE: &str = "robot_frontlaser_angular_offset";
+
+    /// Reads `PARAM name value …`; false when it is not one of the mount's.
+    fn read(&mut self, f: &mut Fields<'_>) -> Result<bool, String> {
+        let name = f.text("the parameter name")?;
+        let slot = match name {
+            Self::FORWARD => &mut self.forward,
+            Self::SIDE => &mut self.side,
+            Self::ANGLE => &mut self.angle,
+            _ => return Ok(false),
+        };
+        *slot = Some(f.float(&format!("the value of {name}"))?);
+        self.lines += 1;
+        Ok(true)
+    }
+
+    /// Adds the mount as a `/tf` transform when the scans need it (they have no laser pose),
+    /// and counts its lines as skipped when they do not.
+    fn apply(self, log: &mut Log) {
+        if self.lines == 0 {
+            return;
+        }
+        let unposed = log
+            .records
+            .iter()
+            .any(|r| r.topic == topics::SCAN && matches!(&r.message, Message::Scan(s) if s.pose.is_none()));
+        if !unposed {
+            for _ in 0..self.lines {
+                log.report.skip("carmen PARAM");
+            }
+            return;
+        }
+        let pose =
+            Pose2::new(self.forward.unwrap_or(0.0), self.side.unwrap_or(0.0), self.angle.unwrap_or(0.0));
+        let transform = rfidbot_msgs::Transform { parent: "base_link".into(), child: "laser".into(), pose };
+        // At the log's start (the PARAM lines' own times are the logger's, usually 0).
+        let time = log.records.iter().map(|r| r.time).min().unwrap_or_default();
+        log.records.insert(0, Record::new(time, topics::TF, Message::Transform(transform)));
+    }
 }
 
 fn pose(f: &mut Fields<'_>, what: &str) -> Result<Pose2, String> {
@@ -47,7 +130,56 @@ fn ranges(f: &mut Fields<'_>, count: usize) -> Result<Vec<f32>, String> {
     (0..count).map(|_| f.float("a range").map(|r| r as f32)).collect()
 }
 
-fn parse_line(line: &str, out: &mut Vec<Record>) -> Result<Line, String> {
+/// What `RAWLASER` and `ROBOTLASER1` lines begin with: the laser's geometry, its readings
+/// and remissions.
+struct LaserHead {
+    angle_min: f64,
+    angle_increment: f64,
+    range_max: f32,
+    ranges: Vec<f32>,
+    remissions: Vec<f32>,
+}
+
+fn laser_head(f: &mut Fields<'_>, kind: &str) -> Result<LaserHead, String> {
+    f.text("the laser type")?;
+    let angle_min = f.float("the start angle")?;
+    f.float("the field of view")?;
+    let angle_increment = f.float("the angular resolution")?;
+    let range_max = f.float("the maximum range")? as f32;
+    f.float("the accuracy")?;
+    f.text("the remission mode")?;
+    let count: usize = f.parse("the number of readings")?;
+    if f.remaining() < count {
+        return Err(format!("{kind} says {count} readings, but {} fields follow", f.remaining()));
+    }
+    let ranges = ranges(f, count)?;
+    let remission_count: usize = f.parse("the number of remissions")?;
+    if f.remaining() < remission_count {
+        return Err(format!("{kind} says {remission_count} remissions, but {} fields follow", f.remaining()));
+    }
+    let remissions = (0..remission_count)
+        .map(|_| f.float("a remission").map(|r| r as f32))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(LaserHead { angle_min, angle_increment, range_max, ranges, remissions })
+}
+
+impl LaserHead {
+    fn scan(self, odom: Option<Pose2>, pose: Option<Pose2>) -> LaserScan {
+        let intensities = (!self.remissions.is_empty()).then_some(self.remissions);
+        LaserScan {
+            angle_min: self.angle_min,
+            angle_increment: self.angle_increment,
+            range_min: 0.0,
+            range_max: self.range_max,
+            ranges: self.ranges,
+            intensities,
+            odom,
+            pose,
+        }
+    }
+}
+
+fn parse_line(line: &str, out: &mut Vec<Record>, mount: &mut MountParams) -> Result<Line, String> {
     let mut f = Fields::new(line);
     let kind = f.text("the message name")?;
     match kind {
@@ -78,31 +210,7 @@ fn parse_line(line: &str, out: &mut Vec<Record>) -> Result<Line, String> {
             out.push(Record::new(time, topic, Message::Scan(scan)));
         }
         "ROBOTLASER1" => {
-            f.text("the laser type")?;
-            let angle_min = f.float("the start angle")?;
-            f.float("the field of view")?;
-            let angle_increment = f.float("the angular resolution")?;
-            let range_max = f.float("the maximum range")? as f32;
-            f.float("the accuracy")?;
-            f.text("the remission mode")?;
-            let count: usize = f.parse("the number of readings")?;
-            if f.remaining() < count {
-                return Err(format!(
-                    "ROBOTLASER1 says {count} readings, but {} fields follow",
-                    f.remaining()
-                ));
-            }
-            let ranges = ranges(&mut f, count)?;
-            let remission_count: usize = f.parse("the number of remissions")?;
-            if f.remaining() < remission_count {
-                return Err(format!(
-                    "ROBOTLASER1 says {remission_count} remissions, but {} fields follow",
-                    f.remaining()
-                ));
-            }
-            let remissions = (0..remission_count)
-                .map(|_| f.float("a remission").map(|r| r as f32))
-                .collect::<Result<Vec<_>, _>>()?;
+            let head = laser_head(&mut f, kind)?;
             let laser_pose = pose(&mut f, "the laser pose")?;
             let robot_pose = pose(&mut f, "the robot pose")?;
             for what in
@@ -112,17 +220,19 @@ fn parse_line(line: &str, out: &mut Vec<Record>) -> Result<Line, String> {
             }
             f.float("the turn axis")?;
             let time = trailer(&mut f)?;
-            let scan = LaserScan {
-                angle_min,
-                angle_increment,
-                range_min: 0.0,
-                range_max,
-                ranges,
-                intensities: (remission_count > 0).then_some(remissions),
-                odom: Some(robot_pose),
-                pose: Some(laser_pose),
-            };
+            let scan = head.scan(Some(robot_pose), Some(laser_pose));
             out.push(Record::new(time, topics::SCAN, Message::Scan(scan)));
+        }
+        "RAWLASER1" | "RAWLASER2" => {
+            let head = laser_head(&mut f, kind)?;
+            let time = trailer(&mut f)?;
+            let topic = if kind == "RAWLASER1" { topics::SCAN } else { topics::REAR_SCAN };
+            out.push(Record::new(time, topic, Message::Scan(head.scan(None, None))));
+        }
+        "PARAM" => {
+            if !mount.read(&mut f)? {
+                return Ok(Line::Skipped("carmen PARAM".into()));
+            }
         }
         "ODOM" => {
             let pose = pose(&mut f, "the odometry")?;
@@ -268,6 +378,86 @@ mod tests {
         assert_eq!(s.intensities.as_deref(), Some(&[10.0, 20.0, 30.0][..]));
         assert_eq!(s.odom, Some(Pose2::new(0.9, 1.9, 0.4)));
         assert_eq!(log.records[0].time.nanos(), 12_500_000_000);
+    }
+
+    /// A logtools-style log: the laser alone, the odometry apart, the mount in `PARAM`s.
+    const RAW: &str = "PARAM robot_frontlaser_offset 0.12 nohost 0\n\
+        PARAM robot_frontlaser_side_offset -0.02 nohost 0\n\
+        PARAM robot_frontlaser_angular_offset 0.05 nohost 0\n\
+        PARAM robot_rearlaser_offset 0.0 nohost 0\n\
+        ODOM 1 2 0.5 0 0 0 100.0 h 0.0\n\
+        RAWLASER1 0 -1.5 3.0 0.0175 80.95 0.05 0 3 1.5 2.5 3.5 0 100.05 h 0.05\n\
+        RAWLASER2 0 -1.570796 3.141593 0.017453 80.95 0.05 0 2 4.0 5.0 2 7 8 100.06 h 0.06\n\
+        RAWLASER3 0 0 0 0 0 0 0 0 0 100.07 h 0.07\n";
+
+    #[test]
+    fn a_raw_laser_log_gives_scans_without_poses_and_its_mount_on_tf() {
+        let log = read("raw.log", RAW.as_bytes(), ReadOptions::default()).unwrap();
+        let Message::Transform(tf) = &log.records[0].message else { panic!("{:?}", log.records[0]) };
+        assert_eq!((tf.parent.as_str(), tf.child.as_str()), ("base_link", "laser"));
+        assert_eq!(tf.pose, Pose2::new(0.12, -0.02, 0.05));
+        // At the log's first time, not the PARAM lines' logger time 0.
+        assert_eq!(log.records[0].time, Time::from_secs_f64(100.0));
+        assert_eq!(crate::laser_mount(&log.records), Some(Pose2::new(0.12, -0.02, 0.05)));
+        let scans: Vec<(&str, &LaserScan)> = log
+            .records
+            .iter()
+            .filter_map(
+                |r| if let Message::Scan(s) = &r.message { Some((r.topic.as_str(), s)) } else { None },
+            )
+            .collect();
+        assert_eq!(scans.len(), 2);
+        let (topic, front) = scans[0];
+        assert_eq!(topic, topics::SCAN);
+        assert_eq!(front.ranges, vec![1.5, 2.5, 3.5]);
+        assert_eq!((front.angle_min, front.angle_increment, front.range_max), (-1.5, 0.0175, 80.95));
+        assert_eq!((front.odom, front.pose, front.intensities.as_ref()), (None, None, None));
+        let (topic, rear) = scans[1];
+        assert_eq!(topic, topics::REAR_SCAN);
+        assert_eq!(rear.intensities.as_deref(), Some(&[7.0, 8.0][..]));
+        assert_eq!(log.report.skipped["carmen PARAM"], 1, "the rear laser's offset is not read");
+        assert_eq!(log.report.skipped["carmen RAWLASER3"], 1);
+    }
+
+    #[test]
+    fn raw_laser_lines_beside_posed_ones_are_the_same_scans_and_are_skipped() {
+        let text = format!(
+            "{RAW}ROBOTLASER1 0 -1.5 3.0 1.5 30.0 0.01 0 3 1.0 2.0 3.0 0 \
+             1.1 2.0 0.5 1 2 0.5 0 0 0 0 0 100.05 h 0.05\n"
+        );
+        let log = read("both.log", text.as_bytes(), ReadOptions::default()).unwrap();
+        let front: Vec<&LaserScan> = log
+            .records
+            .iter()
+            .filter(|r| r.topic == topics::SCAN)
+            .filter_map(|r| if let Message::Scan(s) = &r.message { Some(s) } else { None })
+            .collect();
+        assert_eq!(front.len(), 1);
+        assert_eq!(front[0].pose, Some(Pose2::new(1.1, 2.0, 0.5)));
+        assert_eq!(log.report.skipped["carmen RAWLASER1 (the same scans again, without poses)"], 1);
+        // The scans say where the laser is: the PARAMs are not turned into a transform.
+        assert!(log.records.iter().all(|r| r.topic != topics::TF));
+        assert_eq!(log.report.skipped["carmen PARAM"], 4);
+        // The rear laser has no posed scans: its raw one stays.
+        assert_eq!(log.records.iter().filter(|r| r.topic == topics::REAR_SCAN).count(), 1);
+    }
+
+    #[test]
+    fn a_bad_mount_parameter_names_its_line() {
+        for (line, says) in [
+            ("PARAM robot_frontlaser_offset abc nohost 0", "the value of robot_frontlaser_offset"),
+            ("PARAM robot_frontlaser_angular_offset nan nohost 0", "offset (field 3) is not finite"),
+            ("PARAM", "the parameter name"),
+        ] {
+            let err =
+                read("p.log", format!("ODOM 0 0 0 0 0 0 1 h 1\n{line}\n").as_bytes(), ReadOptions::default())
+                    .unwrap_err()
+                    .to_string();
+            assert!(err.starts_with("p.log:2: ") && err.contains(says), "{line}: {err}");
+        }
+        let short = "RAWLASER1 0 -1.5 3.0 1.5 30.0 0.01 0 3 1.0 2.0\n";
+        let err = read("r.log", short.as_bytes(), ReadOptions::default()).unwrap_err().to_string();
+        assert!(err.contains("RAWLASER1 says 3 readings, but 2 fields follow"), "{err}");
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //! |---|---|---|---|
 //! | [`Format::Player`] | ✓ | ✓ | Player 2.x text logs: `laser` scans and `position2d` odometry |
 //! | [`Format::RfidLog`] | ✓ | ✓ | the 2009 report's RFID log: one line per read cycle |
-//! | [`Format::Carmen`] | ✓ | ✓ | CARMEN `.clf`/`.log` (optionally gzipped): `FLASER`, `RLASER`, `ROBOTLASER1`, `ODOM`, `TRUEPOS` |
+//! | [`Format::Carmen`] | ✓ | ✓ | CARMEN `.clf`/`.log` (optionally gzipped): `FLASER`, `RLASER`, `ROBOTLASER1`, `RAWLASER1`/`2`, `ODOM`, `TRUEPOS`, the laser mount's `PARAM`s |
 //! | [`Format::Mcap`] | ✓ | ✓ | MCAP with Foxglove JSON schemas: every topic |
 //! | [`Format::Tum`] | ✓ | ✓ | TUM trajectories (`timestamp x y z qx qy qz qw`) |
 //!

@@ -81,6 +81,16 @@ fn gzipped_text_cut_short_reads_up_to_the_damage() {
     assert!(cut.report.damage.unwrap().contains("gzip"));
 }
 
+/// One valid line of every CARMEN message the reader understands.
+const CARMEN_LINES: &[&str] = &[
+    "PARAM robot_frontlaser_offset 0.12 nohost 0",
+    "ODOM 1 2 0.5 0.1 0.2 0 100.0 h 0.0",
+    "FLASER 3 1.5 2.5 3.5 1 2 0.5 1 2 0.5 100.1 h 0.1",
+    "RAWLASER1 0 -1.57 3.14 0.0174 80.95 0.05 0 3 1.5 2.5 3.5 2 7 8 100.2 h 0.2",
+    "RAWLASER2 0 -1.57 3.14 0.0174 80.95 0.05 0 2 4.0 5.0 0 100.3 h 0.3",
+    "ROBOTLASER1 0 -1.5 3.0 1.5 30.0 0.01 0 3 1.0 2.0 3.0 0 1.1 2.0 0.5 1 2 0.5 0 0 0 0 0 100.4 h 0.4",
+    "TRUEPOS 1 2 0.5 1 2 0.5 100.5 h 0.5",
+];
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
@@ -107,5 +117,31 @@ proptest! {
         bytes[i] = byte;
         let _ = read_bytes("flipped", &bytes, format, ReadOptions::default());
         let _ = read_bytes("flipped", &bytes, format, ReadOptions { lenient: true, ..ReadOptions::default() });
+    }
+
+    #[test]
+    fn carmen_lines_with_a_field_dropped_or_garbled_fail_cleanly(
+        which in 0..CARMEN_LINES.len(),
+        at in any::<prop::sample::Index>(),
+        with in prop::sample::select(vec!["", "nan", "-1", "1e400", "x", "99999999999", "0", "3.5"]),
+    ) {
+        let valid = CARMEN_LINES.join("\n");
+        let log = read_bytes("valid", valid.as_bytes(), Format::Carmen, ReadOptions::default()).unwrap();
+        // All but the PARAM (the scans have laser poses) and the RAWLASER1 (a ROBOTLASER1 is
+        // the front laser's posed scan).
+        prop_assert_eq!(log.records.len(), CARMEN_LINES.len() - 2);
+        let mut fields: Vec<&str> = CARMEN_LINES[which].split(' ').collect();
+        let i = at.index(fields.len());
+        if with.is_empty() { fields.remove(i); } else { fields[i] = with; }
+        let text = format!("{}\n{}\n", CARMEN_LINES.join("\n"), fields.join(" "));
+        for lenient in [false, true] {
+            if let Ok(log) = read_bytes("garbled", text.as_bytes(), Format::Carmen, ReadOptions { lenient, ..ReadOptions::default() }) {
+                for r in &log.records {
+                    if let Message::Scan(s) = &r.message {
+                        prop_assert!(s.ranges.len() <= 3);
+                    }
+                }
+            }
+        }
     }
 }

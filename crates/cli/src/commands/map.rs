@@ -90,6 +90,8 @@ pub fn scans_with_odometry(records: &[Record]) -> Vec<(Time, Pose2, rfidbot_msgs
     let at = |t: Time| -> Option<Pose2> {
         let i = odom.partition_point(|(ot, _)| *ot < t);
         match (i.checked_sub(1).map(|j| odom[j]), odom.get(i).copied()) {
+            // At an odometry record's own time, its pose as it is (not a + 1·(b − a)).
+            (_, Some((tb, b))) if tb == t => Some(b),
             (Some((ta, a)), Some((tb, b))) => {
                 let f = if tb == ta { 0.0 } else { t.secs_since(ta) / tb.secs_since(ta) };
                 let dth = rfidbot_msgs::normalize_angle(b.theta - a.theta);
