@@ -7,9 +7,9 @@
 //! `PARAM`s and any other message are skipped and counted. The record time is the
 //! `ipc_timestamp`.
 //!
-//! CARMEN's logger writes a `RAWLASER1` *and* a `ROBOTLASER1` for every front scan; a log
-//! with both keeps the `ROBOTLASER1`s (they carry the poses) and counts the `RAWLASER1`s as
-//! skipped. The mount's `PARAM`s become a `base_link → laser` transform on `/tf` only when
+//! CARMEN's logger writes a `RAWLASER1` *and* a `ROBOTLASER1` for every front scan: where a
+//! log has a laser's scans in lines with poses (`ROBOTLASER1`, `FLASER`; `RLASER`) and
+//! without (`RAWLASER1`; `RAWLASER2`), those without are counted as skipped. The mount's `PARAM`s become a `base_link → laser` transform on `/tf` only when
 //! the scans carry no laser pose of their own (the poses say where the laser was).
 //!
 //! `FLASER` lines carry no maximum range; the SICK LMS these logs come from saturates at
@@ -29,29 +29,41 @@ pub(crate) const FLASER_RANGE_MAX: f32 = 81.83;
 const HOST: &str = "rfidbot";
 
 pub(crate) fn read(source: &str, bytes: &[u8], options: ReadOptions) -> Result<Log, ReadError> {
-    let mut mount = MountParams::default();
-    let mut log = read_lines(source, bytes, options, |line, out| parse_line(line, out, &mut mount))?;
-    keep_posed_scans(&mut log);
-    mount.apply(&mut log);
+    let mut state = State::default();
+    let mut log = read_lines(source, bytes, options, |line, out| parse_line(line, out, &mut state))?;
+    drop_raw_twins(&mut log, &state.scans);
+    state.mount.apply(&mut log);
     Ok(log)
 }
 
-/// A laser line without poses (`RAWLASER1`/`2`) is on the scan topics with neither pose;
-/// `FLASER`, `RLASER` and `ROBOTLASER1` always have both. Where one topic has both kinds,
-/// they are the same laser's scans twice: the posed ones are kept.
-fn keep_posed_scans(log: &mut Log) {
-    for (topic, raw) in [(topics::SCAN, "RAWLASER1"), (topics::REAR_SCAN, "RAWLASER2")] {
-        let is_scan = |r: &Record, posed: bool| {
-            r.topic == topic && matches!(&r.message, Message::Scan(s) if s.pose.is_some() == posed)
-        };
-        if log.records.iter().any(|r| is_scan(r, true)) {
-            let before = log.records.len();
-            log.records.retain(|r| !is_scan(r, false));
-            for _ in log.records.len()..before {
-                log.report.skip(format!("carmen {raw} (the same scans again, without poses)"));
-            }
+/// What the reader keeps across lines.
+#[derive(Default)]
+struct State {
+    mount: MountParams,
+    /// Each scan record's index and the message it came from.
+    scans: Vec<(usize, &'static str)>,
+}
+
+/// Each laser's posed lines, and its line without poses.
+const SOURCES: [(&[&str], &str); 2] = [(&["ROBOTLASER1", "FLASER"], "RAWLASER1"), (&["RLASER"], "RAWLASER2")];
+
+/// CARMEN's logger writes a `RAWLASER1` and a `ROBOTLASER1` for every front scan: where a log
+/// has a laser's scans both with poses and without, those without are the same scans again,
+/// and are counted as skipped.
+fn drop_raw_twins(log: &mut Log, scans: &[(usize, &'static str)]) {
+    let mut drop = vec![false; log.records.len()];
+    for (posed, raw) in SOURCES {
+        let Some(best) = posed.iter().find(|k| scans.iter().any(|(_, s)| s == *k)) else { continue };
+        for &(i, kind) in scans.iter().filter(|(_, kind)| *kind == raw) {
+            drop[i] = true;
+            log.report.skip(format!("carmen {kind} (the same scans as {best})"));
         }
     }
+    let mut i = 0;
+    log.records.retain(|_| {
+        i += 1;
+        !drop[i - 1]
+    });
 }
 
 /// The front laser's mount as the log's `PARAM` lines give it.
@@ -179,9 +191,14 @@ impl LaserHead {
     }
 }
 
-fn parse_line(line: &str, out: &mut Vec<Record>, mount: &mut MountParams) -> Result<Line, String> {
+fn parse_line(line: &str, out: &mut Vec<Record>, state: &mut State) -> Result<Line, String> {
     let mut f = Fields::new(line);
     let kind = f.text("the message name")?;
+    // A scan is pushed last, once its whole line has parsed: its index stays valid.
+    let mut scan = |out: &mut Vec<Record>, kind: &'static str, time: Time, topic: &str, scan: LaserScan| {
+        state.scans.push((out.len(), kind));
+        out.push(Record::new(time, topic, Message::Scan(scan)));
+    };
     match kind {
         "FLASER" | "RLASER" => {
             let count: usize = f.parse("the number of readings")?;
@@ -196,7 +213,7 @@ fn parse_line(line: &str, out: &mut Vec<Record>, mount: &mut MountParams) -> Res
             let odom = pose(&mut f, "the odometry pose")?;
             let time = trailer(&mut f)?;
             let (angle_min, angle_increment) = flaser_angles(count);
-            let scan = LaserScan {
+            let laser = LaserScan {
                 angle_min,
                 angle_increment,
                 range_min: 0.0,
@@ -206,8 +223,9 @@ fn parse_line(line: &str, out: &mut Vec<Record>, mount: &mut MountParams) -> Res
                 odom: Some(odom),
                 pose: Some(laser_pose),
             };
-            let topic = if kind == "FLASER" { topics::SCAN } else { topics::REAR_SCAN };
-            out.push(Record::new(time, topic, Message::Scan(scan)));
+            let (kind, topic) =
+                if kind == "FLASER" { ("FLASER", topics::SCAN) } else { ("RLASER", topics::REAR_SCAN) };
+            scan(out, kind, time, topic, laser);
         }
         "ROBOTLASER1" => {
             let head = laser_head(&mut f, kind)?;
@@ -220,17 +238,20 @@ fn parse_line(line: &str, out: &mut Vec<Record>, mount: &mut MountParams) -> Res
             }
             f.float("the turn axis")?;
             let time = trailer(&mut f)?;
-            let scan = head.scan(Some(robot_pose), Some(laser_pose));
-            out.push(Record::new(time, topics::SCAN, Message::Scan(scan)));
+            scan(out, "ROBOTLASER1", time, topics::SCAN, head.scan(Some(robot_pose), Some(laser_pose)));
         }
         "RAWLASER1" | "RAWLASER2" => {
             let head = laser_head(&mut f, kind)?;
             let time = trailer(&mut f)?;
-            let topic = if kind == "RAWLASER1" { topics::SCAN } else { topics::REAR_SCAN };
-            out.push(Record::new(time, topic, Message::Scan(head.scan(None, None))));
+            let (kind, topic) = if kind == "RAWLASER1" {
+                ("RAWLASER1", topics::SCAN)
+            } else {
+                ("RAWLASER2", topics::REAR_SCAN)
+            };
+            scan(out, kind, time, topic, head.scan(None, None));
         }
         "PARAM" => {
-            if !mount.read(&mut f)? {
+            if !state.mount.read(&mut f)? {
                 return Ok(Line::Skipped("carmen PARAM".into()));
             }
         }
@@ -434,12 +455,28 @@ mod tests {
             .collect();
         assert_eq!(front.len(), 1);
         assert_eq!(front[0].pose, Some(Pose2::new(1.1, 2.0, 0.5)));
-        assert_eq!(log.report.skipped["carmen RAWLASER1 (the same scans again, without poses)"], 1);
+        assert_eq!(log.report.skipped["carmen RAWLASER1 (the same scans as ROBOTLASER1)"], 1);
         // The scans say where the laser is: the PARAMs are not turned into a transform.
         assert!(log.records.iter().all(|r| r.topic != topics::TF));
         assert_eq!(log.report.skipped["carmen PARAM"], 4);
         // The rear laser has no posed scans: its raw one stays.
         assert_eq!(log.records.iter().filter(|r| r.topic == topics::REAR_SCAN).count(), 1);
+        // With an RLASER, the rear laser's raw scan is dropped too.
+        let rlaser = "RLASER 1 4.0 1 2 0 1 2 0 100.06 h 0.06\n";
+        let log = read("rear.log", format!("{rlaser}{text}").as_bytes(), ReadOptions::default()).unwrap();
+        let kept: Vec<(&str, usize)> = log
+            .records
+            .iter()
+            .filter_map(|r| {
+                if let Message::Scan(s) = &r.message {
+                    Some((r.topic.as_str(), s.ranges.len()))
+                } else {
+                    None
+                }
+            })
+            .collect();
+        assert_eq!(kept, vec![(topics::REAR_SCAN, 1), (topics::SCAN, 3)], "the RLASER and the ROBOTLASER1");
+        assert_eq!(log.report.skipped["carmen RAWLASER2 (the same scans as RLASER)"], 1);
     }
 
     #[test]

@@ -127,8 +127,8 @@ proptest! {
     ) {
         let valid = CARMEN_LINES.join("\n");
         let log = read_bytes("valid", valid.as_bytes(), Format::Carmen, ReadOptions::default()).unwrap();
-        // All but the PARAM (the scans have laser poses) and the RAWLASER1 (a ROBOTLASER1 is
-        // the front laser's posed scan).
+        // All but the PARAM (the scans have laser poses) and the RAWLASER1 (the FLASER and
+        // ROBOTLASER1 are the front laser's scans with poses).
         prop_assert_eq!(log.records.len(), CARMEN_LINES.len() - 2);
         let mut fields: Vec<&str> = CARMEN_LINES[which].split(' ').collect();
         let i = at.index(fields.len());
