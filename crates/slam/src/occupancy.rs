@@ -7,32 +7,38 @@ use rfidbot_msgs::Pose2;
 use crate::likelihood::Bounds;
 use crate::mapper::Mapper;
 
-/// Renders the mapper's scans at their poses into an occupancy map.
-pub fn render(mapper: &Mapper) -> OccupancyMap {
+/// Every beam of the mapper's scans at their poses: the laser's pose, the beam's end, and
+/// whether it ended on a wall (a no-return beam clears space out to the usable range).
+fn beams(mapper: &Mapper) -> impl Iterator<Item = (Pose2, [f64; 2], bool)> + '_ {
     let o = mapper.options();
-    let r = o.resolution;
-    let mut beams: Vec<(Pose2, [f64; 2], bool)> = Vec::new();
-    for n in mapper.nodes() {
+    mapper.nodes().iter().flat_map(move |n| {
         let laser = n.pose.compose(&o.laser);
         let limit = f64::from(n.scan.range_max) - 1e-3;
-        for (i, &range) in n.scan.ranges.iter().enumerate() {
+        n.scan.ranges.iter().enumerate().filter_map(move |(i, &range)| {
             let a = n.scan.angle(i);
             let rr = f64::from(range);
             let valid = n.scan.is_valid(range) && rr >= o.min_range;
             let hit = valid && rr <= o.max_range && rr < limit;
-            // A no-return beam clears space out to the usable range.
             let length = if hit {
                 rr
             } else if valid || range >= n.scan.range_max {
                 rr.min(o.max_range).min(8.0)
             } else {
-                continue;
+                return None;
             };
             let end = laser.compose(&Pose2::new(length * a.cos(), length * a.sin(), 0.0));
-            beams.push((laser, [end.x, end.y], hit));
-        }
-    }
-    let Some(b) = Bounds::of(beams.iter().flat_map(|(from, to, _)| [[from.x, from.y], *to])) else {
+            Some((laser, [end.x, end.y], hit))
+        })
+    })
+}
+
+/// Renders the mapper's scans at their poses into an occupancy map.
+///
+/// The beams are worked out twice (for the map's extent, then to trace them) rather than
+/// held: a long log has millions.
+pub fn render(mapper: &Mapper) -> OccupancyMap {
+    let r = mapper.options().resolution;
+    let Some(b) = Bounds::of(beams(mapper).flat_map(|(from, to, _)| [[from.x, from.y], to])) else {
         return OccupancyMap::unknown(GridGeometry {
             resolution: r,
             width: 1,
@@ -49,7 +55,7 @@ pub fn render(mapper: &Mapper) -> OccupancyMap {
     let mut logodds = vec![0f32; g.len()];
     let mut touched = vec![false; g.len()];
     let (l_free, l_occ, l_min, l_max) = (-0.4f32, 0.9f32, -2.0f32, 3.5f32);
-    for (from, to, hit) in beams {
+    for (from, to, hit) in beams(mapper) {
         let cell = |x: f64, y: f64| g.cell_of(x, y);
         let (Some((x0, y0)), Some((x1, y1))) = (cell(from.x, from.y), cell(to[0], to[1])) else { continue };
         // Free along the beam, up to (not including) its end cell.
