@@ -477,14 +477,20 @@ fn decode(schema: &str, data: &[u8]) -> Result<Option<Message>, String> {
             } else {
                 0.0
             });
+            // Copied into vectors of their own size: collected in place, they would keep the
+            // parsed vectors' allocations (twice the bytes, and up to twice the length).
+            let exact = |values: &[Option<f32>]| -> Vec<f32> {
+                let mut out = Vec::with_capacity(values.len());
+                out.extend(values.iter().map(|v| v.unwrap_or(f32::NAN)));
+                out
+            };
             Message::Scan(LaserScan {
                 angle_min: s.start_angle,
                 angle_increment: increment,
                 range_min: s.range_min.unwrap_or(0.0),
                 range_max: s.range_max.unwrap_or(f32::INFINITY),
-                ranges: s.ranges.into_iter().map(|r| r.unwrap_or(f32::NAN)).collect(),
-                intensities: (!s.intensities.is_empty())
-                    .then(|| s.intensities.into_iter().map(|v| v.unwrap_or(f32::NAN)).collect()),
+                ranges: exact(&s.ranges),
+                intensities: (!s.intensities.is_empty()).then(|| exact(&s.intensities)),
                 odom: s.odom,
                 pose: s.logged_pose,
             })

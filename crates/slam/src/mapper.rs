@@ -344,6 +344,8 @@ impl Mapper {
                 out.push([p.x, p.y]);
             }
         }
+        // Every scan's points are kept to the end: not with room for more.
+        out.shrink_to_fit();
         out
     }
 

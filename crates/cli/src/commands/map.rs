@@ -129,9 +129,11 @@ impl MapArgs {
         let records = log.records;
         let (laser, mount_source) = laser_mount(self.laser_x, &records);
         let scans = scans_with_odometry(&records);
+        drop(records); // the scans have what is needed of them (a long log holds millions)
         if scans.is_empty() {
             bail!("{} has no laser scans with odometry to map", self.log.display());
         }
+        let (first, last) = (scans.iter().map(|s| s.0).min(), scans.iter().map(|s| s.0).max());
         let options = MapperOptions {
             resolution: self.resolution,
             laser,
@@ -152,9 +154,10 @@ impl MapArgs {
         );
         let started = Instant::now();
         let mut timings = String::from("scan,seconds,nodes,edges,loops_accepted\n");
-        for (k, (t, odom, scan)) in scans.iter().enumerate() {
+        // Each scan is dropped once the mapper has its own copy.
+        for (k, (t, odom, scan)) in scans.into_iter().enumerate() {
             let before = Instant::now();
-            mapper.add(*t, *odom, scan);
+            mapper.add(t, odom, &scan);
             if self.timings {
                 let s = mapper.stats();
                 timings.push_str(&format!(
@@ -198,7 +201,6 @@ impl MapArgs {
             std::fs::write(&path, timings).with_context(|| format!("cannot write {}", path.display()))?;
         }
         let s = mapper.stats();
-        let (first, last) = (scans.iter().map(|s| s.0).min(), scans.iter().map(|s| s.0).max());
         let span = first.zip(last).map_or(0.0, |(a, b)| b.secs_since(a));
         println!(
             "mapped {} scans ({} key scans, {} matched without a search, {:.0} s of log) in {elapsed:.2} s ({:.0}× real time): {} loop closures accepted ({} agreeing with the graph, {} found in a wide window and confirmed), {} rejected, {} weak matches, {} odometry failures recovered; map {}×{} cells",
