@@ -1,6 +1,7 @@
 //! CARMEN logs (`.clf`, `.log`, optionally gzipped).
 //!
-//! Read: `FLASER`/`RLASER` (180 readings over 180° at 1°, no field of view in the line),
+//! Read: `FLASER`/`RLASER` (no field of view in the line: from −90°, 180 or 181 readings at 1°,
+//! 360 or 361 at 0.5°),
 //! `ROBOTLASER1` (its own angles and remissions), `RAWLASER1`/`RAWLASER2` (the laser alone,
 //! no pose: the odometry comes from `ODOM`), `ODOM`, `TRUEPOS`, and the front laser's mount
 //! (`PARAM robot_frontlaser_offset`, `_side_offset`, `_angular_offset`). `SYNC`, `NEFF`, other
@@ -276,9 +277,15 @@ fn parse_line(line: &str, out: &mut Vec<Record>, state: &mut State) -> Result<Li
     Ok(Line::Records)
 }
 
-/// FLASER's implied geometry: `count` readings spread over 180°, centred ahead.
+/// FLASER's implied geometry, from −90°: `count` readings over 180°, both ends included
+/// (181 at 1°, 361 at 0.5°); a multiple of 180 is the SICK's 1° or 0.5° (or 0.25°) with the
+/// last beam left out, as CARMEN reads them (180 from −90° to +89°).
 fn flaser_angles(count: usize) -> (f64, f64) {
-    if count == 180 || count < 2 { (-FRAC_PI_2, PI / 180.0) } else { (-FRAC_PI_2, PI / (count - 1) as f64) }
+    if count < 2 || count.is_multiple_of(180) {
+        (-FRAC_PI_2, PI / count.max(180) as f64)
+    } else {
+        (-FRAC_PI_2, PI / (count - 1) as f64)
+    }
 }
 
 fn is_flaser_shaped(scan: &LaserScan) -> bool {
@@ -387,6 +394,20 @@ mod tests {
         let Message::Odometry(o) = &log.records[1].message else { panic!() };
         assert_eq!(o.pose.theta, -0.554472);
         assert_eq!(log.report.skipped["carmen PARAM"], 1);
+    }
+
+    #[test]
+    fn flaser_beams_are_1_or_half_a_degree_apart_as_carmen_reads_them() {
+        let deg = PI / 180.0;
+        for (count, increment) in
+            [(180, deg), (181, deg), (360, deg / 2.0), (361, deg / 2.0), (91, 2.0 * deg)]
+        {
+            let (min, inc) = flaser_angles(count);
+            assert_eq!(min, -FRAC_PI_2);
+            assert!((inc - increment).abs() < 1e-15, "{count} readings: {inc} rad apart");
+        }
+        assert_eq!(flaser_angles(0), flaser_angles(180));
+        assert_eq!(flaser_angles(1), flaser_angles(180));
     }
 
     #[test]
