@@ -31,8 +31,9 @@ pub struct MapArgs {
     #[arg(long, default_value_t = 0.05)]
     resolution: f64,
     /// The laser's distance ahead of the robot's centre, metres (default: the log's
-    /// base_link → laser transform; else the mount its scans' laser poses agree on, as
-    /// CARMEN logs record them beside the odometry; else 0. The summary says which)
+    /// base_link → laser transform, or a CARMEN log's robot_frontlaser_offset PARAMs; else
+    /// the mount its scans' laser poses agree on, as CARMEN logs record them beside the
+    /// odometry; else 0. The summary says which)
     #[arg(long)]
     laser_x: Option<f64>,
     /// Readings beyond this are not used, metres
