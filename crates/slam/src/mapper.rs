@@ -331,7 +331,7 @@ impl Mapper {
     pub fn scan_points(&self, scan: &LaserScan) -> Vec<[f64; 2]> {
         let o = &self.options;
         let usable = self.usable(scan);
-        let mut seen = std::collections::HashSet::new();
+        let mut seen = foldhash::HashSet::default();
         let mut out = Vec::new();
         for (i, &r) in scan.ranges.iter().enumerate() {
             if !usable[i] {
@@ -464,22 +464,24 @@ impl Mapper {
             seen.extend(g.seen.iter().map(|(a, b)| (world(a), world(b))));
             walls.extend(g.walls.iter().map(world));
         }
-        // Each half cell's points, in the order they came (so the sums are the same however the
-        // sort works): the cell packed into one key, ties broken by the point's index.
+        // Each half cell's points summed in the order they came, the cells in the order their
+        // first point came (the cell packed into one key).
         let offset = |v: f64| (floor_index(v / half).clamp(-(1 << 31), (1 << 31) - 1) + (1 << 31)) as u64;
-        let mut order: Vec<(u64, u32)> =
-            walls.iter().enumerate().map(|(i, w)| (offset(w[0]) << 32 | offset(w[1]), i as u32)).collect();
-        order.sort_unstable();
-        let mut points = Vec::new();
-        for group in order.chunk_by(|a, b| a.0 == b.0) {
-            let (mut sx, mut sy) = (0.0, 0.0);
-            for &(_, i) in group {
-                sx += walls[i as usize][0];
-                sy += walls[i as usize][1];
+        let mut cells: foldhash::HashMap<u64, usize> = foldhash::HashMap::default();
+        cells.reserve(walls.len());
+        let mut sums: Vec<(f64, f64, f64)> = Vec::new();
+        for w in &walls {
+            let next = sums.len();
+            let cell = *cells.entry(offset(w[0]) << 32 | offset(w[1])).or_insert(next);
+            if cell == next {
+                sums.push((0.0, 0.0, 0.0));
             }
-            let count = group.len() as f64;
-            points.push([sx / count, sy / count]);
+            let s = &mut sums[cell];
+            s.0 += w[0];
+            s.1 += w[1];
+            s.2 += 1.0;
         }
+        let points = sums.into_iter().map(|(sx, sy, count)| [sx / count, sy / count]).collect();
         (points, seen)
     }
 
