@@ -253,6 +253,8 @@ pub struct Mapper {
     calibration: OdometryCalibration,
     /// The latest scans' [`ScanGeometry`], by node.
     geometries: std::collections::VecDeque<(usize, std::sync::Arc<ScanGeometry>)>,
+    /// The same, of older scans.
+    old_geometries: std::collections::VecDeque<(usize, std::sync::Arc<ScanGeometry>)>,
     /// The graph's edges by node, for the uncertainty between two poses.
     adjacency: Adjacency,
     /// A closure found in a wide window, waiting for a second to confirm it.
@@ -438,15 +440,24 @@ impl Mapper {
     }
 
     /// Node `i`'s [`ScanGeometry`], from the cache of the latest ones when it is there.
+    ///
+    /// Two caches: one of the scans the local map is built from, one of older scans (the loop
+    /// closures' maps), so that a loop search does not push the local map's scans out.
     fn geometry(&mut self, i: usize) -> std::sync::Arc<ScanGeometry> {
-        if let Some((_, g)) = self.geometries.iter().find(|(j, _)| *j == i) {
+        let o = &self.options;
+        let first_local = self.keys.len().saturating_sub(o.local_scans + o.local_rebuild + 1);
+        let local = self.keys.get(first_local).is_none_or(|&k| i >= k);
+        let capacity = if local { 2 * o.local_scans + 2 } else { 4 * o.loop_map_scans + 4 };
+        let cache = if local { &self.geometries } else { &self.old_geometries };
+        if let Some((_, g)) = cache.iter().find(|(j, _)| *j == i) {
             return g.clone();
         }
         let g = std::sync::Arc::new(self.scan_geometry(&self.nodes[i].scan));
-        if self.geometries.len() >= 2 * self.options.local_scans + 2 {
-            self.geometries.pop_front();
+        let cache = if local { &mut self.geometries } else { &mut self.old_geometries };
+        if cache.len() >= capacity {
+            cache.pop_front();
         }
-        self.geometries.push_back((i, g.clone()));
+        cache.push_back((i, g.clone()));
         g
     }
 
