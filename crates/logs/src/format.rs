@@ -159,7 +159,13 @@ pub fn write_bytes(
 }
 
 fn write_mcap(records: &[Record], options: &WriteOptions) -> Result<(Vec<u8>, WriteReport), String> {
-    let derive_tf = options.derive_tf && !records.iter().any(|r| r.topic == rfidbot_msgs::topics::TF);
+    // Not when the records have the odometry's transforms already (a static one, the laser's
+    // mount, leaves the scans still to be placed).
+    let odometry_tf = |r: &Record| {
+        r.topic == rfidbot_msgs::topics::TF
+            && matches!(&r.message, rfidbot_msgs::Message::Transform(t) if t.parent == "odom" && t.child == "base_link")
+    };
+    let derive_tf = options.derive_tf && !records.iter().any(odometry_tf);
     let mut recorder = mcap_log::McapRecorder::new(std::io::Cursor::new(Vec::new()))
         .map_err(|e| e.to_string())?
         .derive_tf(derive_tf);
@@ -234,5 +240,27 @@ mod tests {
         assert_eq!(Format::from_path(Path::new("intel-drift.clf.gz")), Some(Format::Carmen));
         assert_eq!(Format::from_path(Path::new("run.MCAP")), Some(Format::Mcap));
         assert_eq!(Format::from_path(Path::new("rawdata.log")), None);
+    }
+
+    #[test]
+    fn odometry_transforms_are_derived_unless_the_records_have_them() {
+        use rfidbot_msgs::{Message, Odometry, Pose2, Time, Transform, topics};
+        let tf = |parent: &str, child: &str| {
+            let t = Transform { parent: parent.into(), child: child.into(), pose: Pose2::new(0.1, 0.0, 0.0) };
+            Record::new(Time::from_secs_f64(1.0), topics::TF, Message::Transform(t))
+        };
+        let odom =
+            Record::new(Time::from_secs_f64(1.0), topics::ODOM, Message::Odometry(Odometry::default()));
+        let options = WriteOptions { derive_tf: true, ..WriteOptions::default() };
+        let transforms = |records: &[Record]| {
+            let (bytes, _) = write_bytes(records, Format::Mcap, &options).unwrap();
+            let log = read_bytes("x.mcap", &bytes, Format::Mcap, ReadOptions::default()).unwrap();
+            log.records.iter().filter(|r| r.topic == topics::TF).count()
+        };
+        // The laser's mount alone: the odometry's transform is still added.
+        assert_eq!(transforms(&[tf("base_link", "laser"), odom.clone()]), 2);
+        // The odometry's own transform is there: nothing is added.
+        assert_eq!(transforms(&[tf("odom", "base_link"), odom.clone()]), 1);
+        assert_eq!(transforms(&[odom]), 1);
     }
 }

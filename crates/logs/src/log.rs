@@ -66,7 +66,7 @@ pub struct Log {
 #[derive(Clone, Debug, Default)]
 pub struct WriteOptions {
     /// MCAP: add a `/tf` transform `odom → base_link` for every odometry record, so Foxglove's 3D
-    /// panel can place the scans (skipped when the records already carry `/tf`).
+    /// panel can place the scans (skipped when the records already carry `odom → base_link`).
     pub derive_tf: bool,
     /// TUM: the topic whose poses make the trajectory (default: the first of
     /// `/localization/pose`, `/ground_truth/pose`, `/odom`, `/scan` present).
