@@ -10,8 +10,9 @@
 //!
 //! CARMEN's logger writes a `RAWLASER1` *and* a `ROBOTLASER1` for every front scan: where a
 //! log has a laser's scans in lines with poses (`ROBOTLASER1`, `FLASER`; `RLASER`) and
-//! without (`RAWLASER1`; `RAWLASER2`), those without are counted as skipped. The mount's `PARAM`s become a `base_link → laser` transform on `/tf` only when
-//! the scans carry no laser pose of their own (the poses say where the laser was).
+//! without (`RAWLASER1`; `RAWLASER2`), those without are counted as skipped. The mount's
+//! `PARAM`s become a `base_link → laser` transform on `/tf` only when the scans carry no laser
+//! pose of their own (the poses say where the laser was).
 //!
 //! `FLASER` lines carry no maximum range; the SICK LMS these logs come from saturates at
 //! 81.83 m ("no return"), so scans read from them have `range_max` = 81.83 and readings at or
@@ -113,7 +114,8 @@ impl MountParams {
         }
         let pose =
             Pose2::new(self.forward.unwrap_or(0.0), self.side.unwrap_or(0.0), self.angle.unwrap_or(0.0));
-        let transform = rfidbot_msgs::Transform { parent: "base_link".into(), child: "laser".into(), pose };
+        let (parent, child) = (crate::mcap_log::BASE_FRAME.into(), crate::mcap_log::LASER_FRAME.into());
+        let transform = rfidbot_msgs::Transform { parent, child, pose };
         // At the log's start (the PARAM lines' own times are the logger's, usually 0).
         let time = log.records.iter().map(|r| r.time).min().unwrap_or_default();
         log.records.insert(0, Record::new(time, topics::TF, Message::Transform(transform)));

@@ -163,7 +163,8 @@ fn write_mcap(records: &[Record], options: &WriteOptions) -> Result<(Vec<u8>, Wr
     // mount, leaves the scans still to be placed).
     let odometry_tf = |r: &Record| {
         r.topic == rfidbot_msgs::topics::TF
-            && matches!(&r.message, rfidbot_msgs::Message::Transform(t) if t.parent == "odom" && t.child == "base_link")
+            && matches!(&r.message, rfidbot_msgs::Message::Transform(t)
+                if t.parent == crate::mcap_log::ODOM_FRAME && t.child == crate::mcap_log::BASE_FRAME)
     };
     let derive_tf = options.derive_tf && !records.iter().any(odometry_tf);
     let mut recorder = mcap_log::McapRecorder::new(std::io::Cursor::new(Vec::new()))

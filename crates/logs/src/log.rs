@@ -5,12 +5,13 @@ use std::collections::BTreeMap;
 use rfidbot_msgs::{Message, Pose2, Record};
 
 use crate::ReadError;
+use crate::mcap_log::{BASE_FRAME, LASER_FRAME};
 
 /// The laser's mount on the robot as the records give it: the first base_link → laser
 /// transform among them.
 pub fn laser_mount(records: &[Record]) -> Option<Pose2> {
     records.iter().find_map(|r| match &r.message {
-        Message::Transform(t) if t.parent == "base_link" && t.child == "laser" => Some(t.pose),
+        Message::Transform(t) if t.parent == BASE_FRAME && t.child == LASER_FRAME => Some(t.pose),
         _ => None,
     })
 }

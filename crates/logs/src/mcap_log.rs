@@ -21,9 +21,9 @@ use serde_json::Value;
 use crate::{Log, ReadError, ReadOptions};
 
 /// Frame names used in the Foxglove messages.
-const ODOM_FRAME: &str = "odom";
-const BASE_FRAME: &str = "base_link";
-const LASER_FRAME: &str = "laser";
+pub(crate) const ODOM_FRAME: &str = "odom";
+pub(crate) const BASE_FRAME: &str = "base_link";
+pub(crate) const LASER_FRAME: &str = "laser";
 const CAMERA_FRAME: &str = "camera";
 const MAP_FRAME: &str = "map";
 
