@@ -407,6 +407,11 @@ impl LikelihoodField {
         self.score_scale
     }
 
+    /// What [`cell`](Self::cell) gives off the grid.
+    pub(crate) fn off_grid(&self) -> f32 {
+        self.unknown
+    }
+
     /// The values, row by row (row 0 at the bottom).
     pub(crate) fn values(&self) -> &[f32] {
         &self.values

@@ -107,14 +107,24 @@ fn penalty(dx: f64, dy: f64, dtheta: f64, window: Window) -> f64 {
 }
 
 /// A rotation's points placed in a field's cells, to be shifted by whole cells: the search's
-/// inner loop. Where every shift to be tried keeps every point on the grid (nearly always),
-/// each point is one index into the field's values and a shift one offset added to it.
+/// inner loop. A point that stays on the grid for every shift to be tried (nearly all) is one
+/// index into the field's values, and a shift one offset added to it. The few that leave the
+/// grid for some shifts are looked up cell by cell, in their place among the others, and those
+/// off the grid for every shift (a long-range scan's points beyond a local map) are passed
+/// over where what the field holds off the grid adds nothing to the sum taken.
 #[derive(Default)]
 struct Placed {
+    /// Every point's cell.
     cells: Vec<(i64, i64)>,
-    /// The cells as row-major indices, when `on_grid`.
+    /// Every point's row-major index (meaningful for those on the grid at every shift).
     flat: Vec<i64>,
-    on_grid: bool,
+    /// The points off the grid for some shift, in order: their place in `flat`, their cell,
+    /// and whether they are off it for every shift.
+    edge: Vec<(usize, i64, i64, bool)>,
+    /// The points off the grid for every shift.
+    off: usize,
+    /// The shifts placed for (the least and greatest in x, then in y).
+    shifts: [i64; 4],
 }
 
 impl Placed {
@@ -129,114 +139,127 @@ impl Placed {
                 floor_index((y + p[1] - g.origin_y) / g.resolution),
             )
         }));
-        let (xlo, xhi, ylo, yhi) =
-            self.cells.iter().fold((i64::MAX, i64::MIN, i64::MAX, i64::MIN), |(a, b, c, d), &(cx, cy)| {
-                (a.min(cx), b.max(cx), c.min(cy), d.max(cy))
-            });
         let (w, h) = (g.width as i64, g.height as i64);
-        self.on_grid = !self.cells.is_empty()
-            && xlo.saturating_add(shifts[0]) >= 0
-            && xhi.saturating_add(shifts[1]) < w
-            && ylo.saturating_add(shifts[2]) >= 0
-            && yhi.saturating_add(shifts[3]) < h;
+        let [sx0, sx1, sy0, sy1] = shifts;
+        self.shifts = shifts;
         self.flat.clear();
-        if self.on_grid {
-            self.flat.extend(self.cells.iter().map(|&(cx, cy)| cy * w + cx));
-        }
-    }
-
-    /// The sum of the field's values at the cells shifted by `(dx, dy)`.
-    fn sum(&self, field: &LikelihoodField, dx: i64, dy: i64) -> f64 {
-        if self.on_grid {
-            let values = field.values();
-            let off = dy * field.geometry.width as i64 + dx;
-            self.flat.iter().map(|&i| f64::from(values[(i + off) as usize])).sum()
-        } else {
-            self.cells.iter().map(|&(x, y)| f64::from(field.cell(x + dx, y + dy))).sum()
-        }
-    }
-
-    /// [`sum`](Self::sum) for the shifts `(dx, dy0)`, `(dx, dy0 + 1)`, … into each of `out`:
-    /// on the grid, four sums at a time, each still taken point by point in order (the same
-    /// value to the bit), their additions no longer waiting on each other.
-    fn sums(&self, field: &LikelihoodField, dx: i64, dy0: i64, out: &mut [f64]) {
-        if !self.on_grid {
-            for (j, o) in out.iter_mut().enumerate() {
-                *o = self.sum(field, dx, dy0 + j as i64);
+        self.flat.extend(self.cells.iter().map(|&(cx, cy)| cy.wrapping_mul(w).wrapping_add(cx)));
+        self.edge.clear();
+        // On the grid for every shift: x in lo.0..hi.0, y in lo.1..hi.1.
+        let (lo, hi) =
+            ((sx0.saturating_neg(), sy0.saturating_neg()), (w.saturating_sub(sx1), h.saturating_sub(sy1)));
+        for (k, &(cx, cy)) in self.cells.iter().enumerate() {
+            if !(cx >= lo.0 && cx < hi.0 && cy >= lo.1 && cy < hi.1) {
+                let (xlo, xhi) = (cx.saturating_add(sx0), cx.saturating_add(sx1));
+                let (ylo, yhi) = (cy.saturating_add(sy0), cy.saturating_add(sy1));
+                self.edge.push((k, cx, cy, xhi < 0 || xlo >= w || yhi < 0 || ylo >= h));
             }
-            return;
         }
+        self.off = self.edge.iter().filter(|e| e.3).count();
+    }
+
+    /// Adds to `acc[j]` each point's value `term(v)` at its cell shifted by `(dx + j, dy)`:
+    /// point by point in order, `N` sums at a time (their additions not waiting on each
+    /// other), skipping the points off the grid for every shift when `skip_off`.
+    #[inline(always)]
+    fn add<const N: usize, A: Copy>(
+        &self,
+        field: &LikelihoodField,
+        (dx, dy): (i64, i64),
+        skip_off: bool,
+        acc: &mut [A; N],
+        term: impl Fn(A, f32) -> A,
+    ) {
+        debug_assert!(dx >= self.shifts[0] && dx + N as i64 - 1 <= self.shifts[1]);
+        debug_assert!(dy >= self.shifts[2] && dy <= self.shifts[3]);
         let values = field.values();
-        let w = field.geometry.width as i64;
-        let zero: f64 = std::iter::empty::<f64>().sum();
-        let mut chunks = out.chunks_exact_mut(4);
-        let mut dy = dy0;
-        for chunk in &mut chunks {
-            let off = dy * w + dx;
-            let mut acc = [zero; 4];
-            for &i in &self.flat {
-                let at = (i + off) as usize;
-                let column = &values[at..=at + 3 * w as usize];
-                acc[0] += f64::from(column[0]);
-                acc[1] += f64::from(column[w as usize]);
-                acc[2] += f64::from(column[2 * w as usize]);
-                acc[3] += f64::from(column[3 * w as usize]);
-            }
-            chunk.copy_from_slice(&acc);
-            dy += 4;
-        }
-        for o in chunks.into_remainder() {
-            *o = self.sum(field, dx, dy);
-            dy += 1;
-        }
-    }
-
-    /// [`known_sum`](Self::known_sum) for the shifts `(dx, dy0)`, `(dx, dy0 + 1)`, … into each
-    /// of `out`, as [`sums`](Self::sums) does.
-    fn known_sums(&self, field: &LikelihoodField, dx: i64, dy0: i64, out: &mut [(f64, usize)]) {
-        if !self.on_grid {
-            for (j, o) in out.iter_mut().enumerate() {
-                *o = self.known_sum(field, dx, dy0 + j as i64);
-            }
-            return;
-        }
-        let values = field.values();
-        let w = field.geometry.width as i64;
-        let mut chunks = out.chunks_exact_mut(4);
-        let mut dy = dy0;
-        for chunk in &mut chunks {
-            let off = dy * w + dx;
-            let mut acc = [(0.0, 0); 4];
-            for &i in &self.flat {
-                let at = (i + off) as usize;
-                let column = &values[at..=at + 3 * w as usize];
-                for (j, a) in acc.iter_mut().enumerate() {
-                    let v = column[j * w as usize];
-                    if v >= 0.0 {
-                        a.0 += f64::from(v);
-                        a.1 += 1;
-                    }
+        let w = field.geometry.width;
+        let offset = dy * w as i64 + dx;
+        let run = |acc: &mut [A; N], indices: &[i64]| {
+            for &i in indices {
+                let at = (i + offset) as usize;
+                let row: &[f32; N] = values[at..at + N].try_into().expect("N values");
+                for (a, &v) in acc.iter_mut().zip(row) {
+                    *a = term(*a, v);
                 }
             }
-            chunk.copy_from_slice(&acc);
-            dy += 4;
+        };
+        let mut from = 0;
+        for &(k, cx, cy, off) in &self.edge {
+            run(acc, &self.flat[from..k]);
+            from = k + 1;
+            if !(off && skip_off) {
+                for (j, a) in acc.iter_mut().enumerate() {
+                    *a = term(*a, field.cell(cx + dx + j as i64, cy + dy));
+                }
+            }
         }
-        for o in chunks.into_remainder() {
-            *o = self.known_sum(field, dx, dy);
-            dy += 1;
+        run(acc, &self.flat[from..]);
+    }
+
+    /// `out[j]` for the shifts `(dx0 + j, dy)`: `start` and `term` of each point's value,
+    /// up to eight shifts (neighbouring values in memory) to a pass over the points.
+    fn row<A: Copy>(
+        &self,
+        field: &LikelihoodField,
+        (dx0, dy): (i64, i64),
+        skip_off: bool,
+        start: A,
+        out: &mut [A],
+        term: impl Fn(A, f32) -> A + Copy,
+    ) {
+        fn pass<const N: usize, A: Copy>(
+            placed: &Placed,
+            field: &LikelihoodField,
+            at: (i64, i64),
+            skip_off: bool,
+            start: A,
+            out: &mut [A],
+            term: impl Fn(A, f32) -> A,
+        ) {
+            let mut acc = [start; N];
+            placed.add(field, at, skip_off, &mut acc, term);
+            out.copy_from_slice(&acc);
+        }
+        let mut dx = dx0;
+        for chunk in out.chunks_mut(8) {
+            let at = (dx, dy);
+            match chunk.len() {
+                1 => pass::<1, A>(self, field, at, skip_off, start, chunk, term),
+                2 => pass::<2, A>(self, field, at, skip_off, start, chunk, term),
+                3 => pass::<3, A>(self, field, at, skip_off, start, chunk, term),
+                4 => pass::<4, A>(self, field, at, skip_off, start, chunk, term),
+                5 => pass::<5, A>(self, field, at, skip_off, start, chunk, term),
+                6 => pass::<6, A>(self, field, at, skip_off, start, chunk, term),
+                7 => pass::<7, A>(self, field, at, skip_off, start, chunk, term),
+                _ => pass::<8, A>(self, field, at, skip_off, start, chunk, term),
+            }
+            dx += chunk.len() as i64;
         }
     }
 
-    /// The sum and count of the known values at the cells shifted by `(dx, dy)`.
-    fn known_sum(&self, field: &LikelihoodField, dx: i64, dy: i64) -> (f64, usize) {
-        let add = |(s, n): (f64, usize), v: f32| if v >= 0.0 { (s + f64::from(v), n + 1) } else { (s, n) };
-        if self.on_grid {
-            let values = field.values();
-            let off = dy * field.geometry.width as i64 + dx;
-            self.flat.iter().fold((0.0, 0), |acc, &i| add(acc, values[(i + off) as usize]))
-        } else {
-            self.cells.iter().fold((0.0, 0), |acc, &(x, y)| add(acc, field.cell(x + dx, y + dy)))
-        }
+    /// The sums of the field's values at the cells shifted by `(dx0, dy)`, `(dx0 + 1, dy)`,
+    /// … into each of `out`, for shifts within those placed: each the sum taken point by point
+    /// in order (the same value to the bit).
+    fn sums(&self, field: &LikelihoodField, dx0: i64, dy: i64, out: &mut [f64]) {
+        let zero: f64 = std::iter::empty::<f64>().sum();
+        // Off the grid a field holding +0 there adds +0: nothing, but that the sum of it and
+        // no value at all is +0 (the empty sum is −0). Its values are never −0 (they are
+        // maxima with +0), so after the first term +0 changes no sum.
+        let skip_off = field.off_grid().to_bits() == 0;
+        let start = if skip_off && self.off > 0 { zero + 0.0 } else { zero };
+        self.row(field, (dx0, dy), skip_off, start, out, |a: f64, v: f32| a + f64::from(v));
+    }
+
+    /// The sums and counts of the known values at the cells shifted by `(dx0, dy)`,
+    /// `(dx0 + 1, dy)`, … into each of `out`, as [`sums`](Self::sums) takes them.
+    fn known_sums(&self, field: &LikelihoodField, dx0: i64, dy: i64, out: &mut [(f64, usize)]) {
+        // Off a grid that holds unknown there, a point adds nothing.
+        let skip_off = field.off_grid() < 0.0;
+        // Without a branch: an unknown (negative) value adds +0, which changes no sum of
+        // values that are never −0, from +0.
+        let term = |(s, n): (f64, usize), v: f32| (s + f64::from(v.max(0.0)), n + usize::from(v >= 0.0));
+        self.row(field, (dx0, dy), skip_off, (0.0, 0), out, term);
     }
 }
 
@@ -275,15 +298,19 @@ pub fn correlative(
     let mut candidates: Vec<(f64, f64, i64, i64)> = Vec::new(); // (score, theta, ix, iy)
     let mut rotated = vec![[0.0; 2]; points.len()];
     let mut placed = Placed::default();
-    let mut column = vec![0.0; (2 * n_lin + 1) as usize];
+    // The sums of one rotation, row by row: `block[(iy + n) * side + ix + n]`.
+    let side = (2 * n_lin + 1) as usize;
+    let mut block = vec![0.0; side * side];
     for k in -n_rot..=n_rot {
         let theta = guess.theta + k as f64 * coarse_step;
         rotate(points, theta, &mut rotated);
         placed.place(coarse, &rotated, guess.x, guess.y, [-n_lin, n_lin, -n_lin, n_lin]);
-        for ix in -n_lin..=n_lin {
-            placed.sums(coarse, ix, -n_lin, &mut column);
-            for (iy, &sum) in (-n_lin..=n_lin).zip(&column) {
-                candidates.push((sum, theta, ix, iy));
+        for (iy, row) in (-n_lin..=n_lin).zip(block.chunks_exact_mut(side)) {
+            placed.sums(coarse, -n_lin, iy, row);
+        }
+        for (c, ix) in (-n_lin..=n_lin).enumerate() {
+            for (j, iy) in (-n_lin..=n_lin).enumerate() {
+                candidates.push((block[j * side + c], theta, ix, iy));
             }
         }
     }
@@ -309,7 +336,8 @@ pub fn correlative(
     let mut best_ranked = f64::MIN;
     let factor = (cr / r).round() as i64;
     let n_fine = (cr / r / 2.0).ceil() as i64;
-    let mut fine_column = vec![(0.0, 0); (2 * n_fine + 1) as usize];
+    let fine_side = (2 * n_fine + 1) as usize;
+    let mut fine_block = vec![(0.0, 0); fine_side * fine_side];
     for (_, theta, cx, cy) in candidates {
         for k in -2..=2 {
             let theta = theta + k as f64 * step / 2.0;
@@ -322,10 +350,13 @@ pub fn correlative(
                 guess.y,
                 [x0 - n_fine, x0 + n_fine, y0 - n_fine, y0 + n_fine],
             );
-            for ix in -n_fine..=n_fine {
+            for (iy, row) in (-n_fine..=n_fine).zip(fine_block.chunks_exact_mut(fine_side)) {
+                placed.known_sums(fine, x0 - n_fine, y0 + iy, row);
+            }
+            for (c, ix) in (-n_fine..=n_fine).enumerate() {
                 let dx = cx * factor + ix;
-                placed.known_sums(fine, dx, cy * factor - n_fine, &mut fine_column);
-                for (iy, &(s, n)) in (-n_fine..=n_fine).zip(&fine_column) {
+                for (j, iy) in (-n_fine..=n_fine).enumerate() {
+                    let (s, n) = fine_block[j * fine_side + c];
                     let dy = cy * factor + iy;
                     let sc = mean_known(s, n, points.len()) * fine.score_scale();
                     let (x, y) = (guess.x + dx as f64 * r, guess.y + dy as f64 * r);
@@ -465,39 +496,70 @@ mod tests {
         assert!(m.spread < 0.2, "a corner pins the scan: {m:?}");
     }
 
+    /// The sum of the field's values at every point's cell shifted by `(dx, dy)`, and the sum
+    /// and count of the known ones, taken one point at a time.
+    fn one_at_a_time(placed: &Placed, field: &LikelihoodField, dx: i64, dy: i64) -> (f64, (f64, usize)) {
+        let values = || placed.cells.iter().map(|&(x, y)| field.cell(x + dx, y + dy));
+        let known =
+            values().fold((0.0, 0), |(s, n), v| if v >= 0.0 { (s + f64::from(v), n + 1) } else { (s, n) });
+        (values().map(f64::from).sum(), known)
+    }
+
     proptest::proptest! {
-        /// The shifted sums four at a time, on the grid or partly off it, are the one-at-a-time
-        /// sums to the bit.
+        /// The shifted sums, four at a time and with the points off the grid passed over, are
+        /// the one-at-a-time sums to the bit: on the grid, partly off it or all off it, on a
+        /// field with unknown space (off the grid unknown), its coarse field (off the grid 0)
+        /// and one without (off the grid 0, and known).
         #[test]
         fn shifted_sums_equal_one_at_a_time(
             walls in proptest::collection::vec((-3.0f64..3.0, -3.0f64..3.0), 1..40),
-            scan in proptest::collection::vec((-2.0f64..2.0, -2.0f64..2.0), 1..60),
-            dx in -12i64..12,
-            dy0 in -12i64..12,
+            scan in proptest::collection::vec((-6.0f64..6.0, -6.0f64..6.0), 1..60),
+            (x0, x1) in (-100i64..100, 0i64..12),
+            (y0, y1) in (-100i64..100, 0i64..12),
+            at in (0.0f64..1.0, 0.0f64..1.0),
             n in 1usize..11,
         ) {
-            // The field reaches ±4 m: every shift of the scan stays on it.
             let walls: Vec<[f64; 2]> =
                 walls.iter().map(|&(x, y)| [x, y]).chain([[-3.0, -3.0], [3.0, 3.0]]).collect();
             let scan: Vec<[f64; 2]> = scan.iter().map(|&(x, y)| [x, y]).collect();
             let rays: Vec<_> = walls.iter().map(|&w| ([0.0, 0.0], w)).collect();
-            let field = LikelihoodField::new(&walls, 0.05, 0.06, 1.0).with_unknown(&rays);
+            let bare = LikelihoodField::new(&walls, 0.05, 0.06, 1.0);
+            let field = bare.clone().with_unknown(&rays);
+            let coarse = field.max_pooled(4);
+            let (n, x1) = (n as i64, x1.max(n as i64 - 1));
+            let shifts = [x0, x0 + x1, y0, y0 + y1];
+            // A shift within those placed for, and a row of `n` from it.
+            let dy = y0 + (at.1 * y1 as f64) as i64;
+            let dx0 = x0 + (at.0 * (x1 - n + 1) as f64) as i64;
             let mut placed = Placed::default();
-            for (shifts, on_grid) in [([dx, dx, dy0, dy0 + n as i64 - 1], true), ([-1000, 1000, -1000, 1000], false)] {
-                placed.place(&field, &scan, 0.0, 0.0, shifts);
-                proptest::prop_assert_eq!(placed.on_grid, on_grid);
-                let mut sums = vec![0.0; n];
-                let mut known = vec![(0.0, 0); n];
-                placed.sums(&field, dx, dy0, &mut sums);
-                placed.known_sums(&field, dx, dy0, &mut known);
+            for f in [&field, &coarse, &bare] {
+                placed.place(f, &scan, 0.0, 0.0, shifts);
+                let mut sums = vec![0.0; n as usize];
+                let mut known = vec![(0.0, 0); n as usize];
+                placed.sums(f, dx0, dy, &mut sums);
+                placed.known_sums(f, dx0, dy, &mut known);
                 for j in 0..n {
-                    let dy = dy0 + j as i64;
-                    proptest::prop_assert_eq!(sums[j].to_bits(), placed.sum(&field, dx, dy).to_bits());
-                    let (s, k) = placed.known_sum(&field, dx, dy);
-                    proptest::prop_assert_eq!((known[j].0.to_bits(), known[j].1), (s.to_bits(), k));
+                    let (sum, (s, k)) = one_at_a_time(&placed, f, dx0 + j, dy);
+                    proptest::prop_assert_eq!(sums[j as usize].to_bits(), sum.to_bits());
+                    proptest::prop_assert_eq!((known[j as usize].0.to_bits(), known[j as usize].1), (s.to_bits(), k));
                 }
             }
         }
+    }
+
+    #[test]
+    fn points_off_the_grid_for_every_shift_are_told_apart() {
+        let walls = corner();
+        let field = LikelihoodField::new(&walls, 0.05, 0.06, 0.5);
+        let (w, h) = (field.geometry.width as f64 * 0.05, field.geometry.height as f64 * 0.05);
+        let (ox, oy) = (field.geometry.origin_x, field.geometry.origin_y);
+        // One point in the middle, one a cell inside the edge, one 2 m beyond it.
+        let scan = [[ox + w / 2.0, oy + h / 2.0], [ox + 0.07, oy + h / 2.0], [ox - 2.0, oy + h / 2.0]];
+        let mut placed = Placed::default();
+        placed.place(&field, &scan, 0.0, 0.0, [-3, 3, -3, 3]);
+        assert_eq!((placed.edge.len(), placed.off), (2, 1));
+        placed.place(&field, &scan[..1], 0.0, 0.0, [-3, 3, -3, 3]);
+        assert!(placed.edge.is_empty());
     }
 
     #[test]
