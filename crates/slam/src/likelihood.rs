@@ -163,7 +163,7 @@ impl LikelihoodField {
             p[0] >= near.min[0] && p[0] <= near.max[0] && p[1] >= near.min[1] && p[1] <= near.max[1]
         };
         for p in points.iter().filter(finite).filter(reaches) {
-            field.brush(&mut d2, *p, |_| {});
+            field.brush_telling::<false>(&mut d2, *p, |_| {});
         }
         let values = d2.iter().map(|&d| field.value_at(d)).collect();
         (LikelihoodField { values, ..field }, d2)
@@ -207,7 +207,13 @@ impl LikelihoodField {
 
     /// The cells within reach of `p` whose squared distance `p` shortens, shortened;
     /// `changed` is told each one's index.
-    pub(crate) fn brush(&self, d2: &mut [f64], p: [f64; 2], mut changed: impl FnMut(usize)) {
+    pub(crate) fn brush(&self, d2: &mut [f64], p: [f64; 2], changed: impl FnMut(usize)) {
+        self.brush_telling::<true>(d2, p, changed);
+    }
+
+    /// [`brush`](Self::brush), telling the changed cells only if `TELL` (without, a row is
+    /// a minimum the compiler can take several cells at a time).
+    fn brush_telling<const TELL: bool>(&self, d2: &mut [f64], p: [f64; 2], mut changed: impl FnMut(usize)) {
         let g = &self.geometry;
         let reach = self.reach_cells();
         let cx = floor_index((p[0] - g.origin_x) / g.resolution);
@@ -232,11 +238,19 @@ impl LikelihoodField {
         for y in y0..=y1 {
             let dy2 = (g.center_of(0, y as usize).1 - p[1]).powi(2);
             let row = y as usize * g.width + x0 as usize;
-            for (i, dx2) in columns.iter().enumerate() {
-                let dd = dx2 + dy2;
-                if dd < d2[row + i] {
-                    d2[row + i] = dd;
-                    changed(row + i);
+            let cells = &mut d2[row..row + n];
+            if TELL {
+                for (i, (d, dx2)) in cells.iter_mut().zip(&*columns).enumerate() {
+                    let dd = dx2 + dy2;
+                    if dd < *d {
+                        *d = dd;
+                        changed(row + i);
+                    }
+                }
+            } else {
+                for (d, dx2) in cells.iter_mut().zip(&*columns) {
+                    let dd = dx2 + dy2;
+                    *d = if dd < *d { dd } else { *d };
                 }
             }
         }
