@@ -109,19 +109,21 @@ fn penalty(dx: f64, dy: f64, dtheta: f64, window: Window) -> f64 {
 /// A rotation's points placed in a field's cells, to be shifted by whole cells: the search's
 /// inner loop. A point that stays on the grid for every shift to be tried (nearly all) is one
 /// index into the field's values, and a shift one offset added to it. The few that leave the
-/// grid for some shifts are looked up cell by cell, in their place among the others, and those
-/// off the grid for every shift (a long-range scan's points beyond a local map) are passed
-/// over where what the field holds off the grid adds nothing to the sum taken.
+/// grid for some shifts are looked up cell by cell, in their place among the others. Those off
+/// the grid for every shift (a long-range scan's points beyond a local map) are left out: off
+/// the grid a coarse field holds 0 and a fine field unknown, which add nothing to the sums
+/// taken on each (any other sum is taken one point at a time from the cells).
 #[derive(Default)]
 struct Placed {
     /// Every point's cell.
     cells: Vec<(i64, i64)>,
-    /// Every point's row-major index (meaningful for those on the grid at every shift).
+    /// The points on the grid for some shift, in order, as row-major indices (meaningful for
+    /// those on it for every shift).
     flat: Vec<i64>,
-    /// The points off the grid for some shift, in order: their place in `flat`, their cell,
-    /// and whether they are off it for every shift.
-    edge: Vec<(usize, i64, i64, bool)>,
-    /// The points off the grid for every shift.
+    /// The points off the grid for some shifts but not all, in order: their place in `flat`
+    /// and their cell.
+    edge: Vec<(usize, i64, i64)>,
+    /// The points off the grid for every shift, left out.
     off: usize,
     /// The shifts placed for (the least and greatest in x, then in y).
     shifts: [i64; 4],
@@ -143,30 +145,45 @@ impl Placed {
         let [sx0, sx1, sy0, sy1] = shifts;
         self.shifts = shifts;
         self.flat.clear();
-        self.flat.extend(self.cells.iter().map(|&(cx, cy)| cy.wrapping_mul(w).wrapping_add(cx)));
         self.edge.clear();
+        self.off = 0;
         // On the grid for every shift: x in lo.0..hi.0, y in lo.1..hi.1.
         let (lo, hi) =
             ((sx0.saturating_neg(), sy0.saturating_neg()), (w.saturating_sub(sx1), h.saturating_sub(sy1)));
-        for (k, &(cx, cy)) in self.cells.iter().enumerate() {
-            if !(cx >= lo.0 && cx < hi.0 && cy >= lo.1 && cy < hi.1) {
-                let (xlo, xhi) = (cx.saturating_add(sx0), cx.saturating_add(sx1));
-                let (ylo, yhi) = (cy.saturating_add(sy0), cy.saturating_add(sy1));
-                self.edge.push((k, cx, cy, xhi < 0 || xlo >= w || yhi < 0 || ylo >= h));
+        for &(cx, cy) in &self.cells {
+            if cx >= lo.0 && cx < hi.0 && cy >= lo.1 && cy < hi.1 {
+                self.flat.push(cy * w + cx);
+                continue;
+            }
+            let (xlo, xhi) = (cx.saturating_add(sx0), cx.saturating_add(sx1));
+            let (ylo, yhi) = (cy.saturating_add(sy0), cy.saturating_add(sy1));
+            if xhi < 0 || xlo >= w || yhi < 0 || ylo >= h {
+                self.off += 1;
+            } else {
+                self.edge.push((self.flat.len(), cx, cy));
+                self.flat.push(0);
             }
         }
-        self.off = self.edge.iter().filter(|e| e.3).count();
+    }
+
+    /// The sum of the field's values at every point's cell shifted by `(dx, dy)`, and the sum
+    /// and count of the known ones, taken one point at a time (what the sums below are equal
+    /// to, to the bit).
+    fn one_at_a_time(&self, field: &LikelihoodField, dx: i64, dy: i64) -> (f64, (f64, usize)) {
+        let values = || self.cells.iter().map(|&(x, y)| field.cell(x + dx, y + dy));
+        let known =
+            values().fold((0.0, 0), |(s, n), v| if v >= 0.0 { (s + f64::from(v), n + 1) } else { (s, n) });
+        (values().map(f64::from).sum(), known)
     }
 
     /// Adds to `acc[j]` each point's value `term(v)` at its cell shifted by `(dx + j, dy)`:
     /// point by point in order, `N` sums at a time (their additions not waiting on each
-    /// other), skipping the points off the grid for every shift when `skip_off`.
+    /// other).
     #[inline(always)]
     fn add<const N: usize, A: Copy>(
         &self,
         field: &LikelihoodField,
         (dx, dy): (i64, i64),
-        skip_off: bool,
         acc: &mut [A; N],
         term: impl Fn(A, f32) -> A,
     ) {
@@ -185,13 +202,11 @@ impl Placed {
             }
         };
         let mut from = 0;
-        for &(k, cx, cy, off) in &self.edge {
+        for &(k, cx, cy) in &self.edge {
             run(acc, &self.flat[from..k]);
             from = k + 1;
-            if !(off && skip_off) {
-                for (j, a) in acc.iter_mut().enumerate() {
-                    *a = term(*a, field.cell(cx + dx + j as i64, cy + dy));
-                }
+            for (j, a) in acc.iter_mut().enumerate() {
+                *a = term(*a, field.cell(cx + dx + j as i64, cy + dy));
             }
         }
         run(acc, &self.flat[from..]);
@@ -203,7 +218,6 @@ impl Placed {
         &self,
         field: &LikelihoodField,
         (dx0, dy): (i64, i64),
-        skip_off: bool,
         start: A,
         out: &mut [A],
         term: impl Fn(A, f32) -> A + Copy,
@@ -212,27 +226,26 @@ impl Placed {
             placed: &Placed,
             field: &LikelihoodField,
             at: (i64, i64),
-            skip_off: bool,
             start: A,
             out: &mut [A],
             term: impl Fn(A, f32) -> A,
         ) {
             let mut acc = [start; N];
-            placed.add(field, at, skip_off, &mut acc, term);
+            placed.add(field, at, &mut acc, term);
             out.copy_from_slice(&acc);
         }
         let mut dx = dx0;
         for chunk in out.chunks_mut(8) {
             let at = (dx, dy);
             match chunk.len() {
-                1 => pass::<1, A>(self, field, at, skip_off, start, chunk, term),
-                2 => pass::<2, A>(self, field, at, skip_off, start, chunk, term),
-                3 => pass::<3, A>(self, field, at, skip_off, start, chunk, term),
-                4 => pass::<4, A>(self, field, at, skip_off, start, chunk, term),
-                5 => pass::<5, A>(self, field, at, skip_off, start, chunk, term),
-                6 => pass::<6, A>(self, field, at, skip_off, start, chunk, term),
-                7 => pass::<7, A>(self, field, at, skip_off, start, chunk, term),
-                _ => pass::<8, A>(self, field, at, skip_off, start, chunk, term),
+                1 => pass::<1, A>(self, field, at, start, chunk, term),
+                2 => pass::<2, A>(self, field, at, start, chunk, term),
+                3 => pass::<3, A>(self, field, at, start, chunk, term),
+                4 => pass::<4, A>(self, field, at, start, chunk, term),
+                5 => pass::<5, A>(self, field, at, start, chunk, term),
+                6 => pass::<6, A>(self, field, at, start, chunk, term),
+                7 => pass::<7, A>(self, field, at, start, chunk, term),
+                _ => pass::<8, A>(self, field, at, start, chunk, term),
             }
             dx += chunk.len() as i64;
         }
@@ -243,23 +256,36 @@ impl Placed {
     /// in order (the same value to the bit).
     fn sums(&self, field: &LikelihoodField, dx0: i64, dy: i64, out: &mut [f64]) {
         let zero: f64 = std::iter::empty::<f64>().sum();
-        // Off the grid a field holding +0 there adds +0: nothing, but that the sum of it and
-        // no value at all is +0 (the empty sum is −0). Its values are never −0 (they are
-        // maxima with +0), so after the first term +0 changes no sum.
-        let skip_off = field.off_grid().to_bits() == 0;
-        let start = if skip_off && self.off > 0 { zero + 0.0 } else { zero };
-        self.row(field, (dx0, dy), skip_off, start, out, |a: f64, v: f32| a + f64::from(v));
+        let start = if self.off == 0 {
+            zero
+        } else if field.off_grid().to_bits() == 0 {
+            // The points left out add +0: nothing, but that the sum of +0 and no value at all
+            // is +0 (the empty sum is −0). A coarse field's values are never −0 (they are
+            // maxima with +0), so after the first term +0 changes no sum.
+            zero + 0.0
+        } else {
+            for (j, o) in out.iter_mut().enumerate() {
+                *o = self.one_at_a_time(field, dx0 + j as i64, dy).0;
+            }
+            return;
+        };
+        self.row(field, (dx0, dy), start, out, |a: f64, v: f32| a + f64::from(v));
     }
 
     /// The sums and counts of the known values at the cells shifted by `(dx0, dy)`,
     /// `(dx0 + 1, dy)`, … into each of `out`, as [`sums`](Self::sums) takes them.
     fn known_sums(&self, field: &LikelihoodField, dx0: i64, dy: i64, out: &mut [(f64, usize)]) {
-        // Off a grid that holds unknown there, a point adds nothing.
-        let skip_off = field.off_grid() < 0.0;
+        // The points left out are unknown where the field holds unknown off the grid.
+        if self.off > 0 && field.off_grid() >= 0.0 {
+            for (j, o) in out.iter_mut().enumerate() {
+                *o = self.one_at_a_time(field, dx0 + j as i64, dy).1;
+            }
+            return;
+        }
         // Without a branch: an unknown (negative) value adds +0, which changes no sum of
         // values that are never −0, from +0.
         let term = |(s, n): (f64, usize), v: f32| (s + f64::from(v.max(0.0)), n + usize::from(v >= 0.0));
-        self.row(field, (dx0, dy), skip_off, (0.0, 0), out, term);
+        self.row(field, (dx0, dy), (0.0, 0), out, term);
     }
 }
 
@@ -496,17 +522,8 @@ mod tests {
         assert!(m.spread < 0.2, "a corner pins the scan: {m:?}");
     }
 
-    /// The sum of the field's values at every point's cell shifted by `(dx, dy)`, and the sum
-    /// and count of the known ones, taken one point at a time.
-    fn one_at_a_time(placed: &Placed, field: &LikelihoodField, dx: i64, dy: i64) -> (f64, (f64, usize)) {
-        let values = || placed.cells.iter().map(|&(x, y)| field.cell(x + dx, y + dy));
-        let known =
-            values().fold((0.0, 0), |(s, n), v| if v >= 0.0 { (s + f64::from(v), n + 1) } else { (s, n) });
-        (values().map(f64::from).sum(), known)
-    }
-
     proptest::proptest! {
-        /// The shifted sums, four at a time and with the points off the grid passed over, are
+        /// The shifted sums, several at a time and with the points off the grid left out, are
         /// the one-at-a-time sums to the bit: on the grid, partly off it or all off it, on a
         /// field with unknown space (off the grid unknown), its coarse field (off the grid 0)
         /// and one without (off the grid 0, and known).
@@ -539,7 +556,7 @@ mod tests {
                 placed.sums(f, dx0, dy, &mut sums);
                 placed.known_sums(f, dx0, dy, &mut known);
                 for j in 0..n {
-                    let (sum, (s, k)) = one_at_a_time(&placed, f, dx0 + j, dy);
+                    let (sum, (s, k)) = placed.one_at_a_time(f, dx0 + j, dy);
                     proptest::prop_assert_eq!(sums[j as usize].to_bits(), sum.to_bits());
                     proptest::prop_assert_eq!((known[j as usize].0.to_bits(), known[j as usize].1), (s.to_bits(), k));
                 }
@@ -557,9 +574,10 @@ mod tests {
         let scan = [[ox + w / 2.0, oy + h / 2.0], [ox + 0.07, oy + h / 2.0], [ox - 2.0, oy + h / 2.0]];
         let mut placed = Placed::default();
         placed.place(&field, &scan, 0.0, 0.0, [-3, 3, -3, 3]);
-        assert_eq!((placed.edge.len(), placed.off), (2, 1));
+        assert_eq!((placed.flat.len(), placed.edge.len(), placed.off), (2, 1, 1));
+        assert_eq!(placed.edge[0].0, 1, "the edge point keeps its place among the others");
         placed.place(&field, &scan[..1], 0.0, 0.0, [-3, 3, -3, 3]);
-        assert!(placed.edge.is_empty());
+        assert!(placed.edge.is_empty() && placed.off == 0);
     }
 
     #[test]
