@@ -1,6 +1,7 @@
 //! Which format a file is in, and reading or writing any of them.
 
 use std::fmt;
+use std::io::Read;
 use std::path::Path;
 
 use rfidbot_msgs::Record;
@@ -127,17 +128,29 @@ pub fn read_file(
     format: Option<Format>,
     options: ReadOptions,
 ) -> Result<(Log, Format), ReadError> {
-    let bytes = std::fs::read(path).map_err(|source| ReadError::Io { path: path.to_owned(), source })?;
+    let io = |source| ReadError::Io { path: path.to_owned(), source };
     let source = path.display().to_string();
-    let format = match format.or_else(|| Format::from_path(path)).or_else(|| Format::sniff(&bytes)) {
-        Some(f) => f,
-        None => {
-            return Err(ReadError::Format {
-                source_name: source,
-                message: "cannot tell the log format from its name or first line; name it with --from".into(),
-            });
-        }
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
+    // What the name does not tell, the first megabyte does.
+    let mut head = Vec::new();
+    let named = format.or_else(|| Format::from_path(path));
+    if named.is_none() {
+        (&mut file).take(1 << 20).read_to_end(&mut head).map_err(io)?;
+    }
+    let Some(format) = named.or_else(|| Format::sniff(&head)) else {
+        return Err(ReadError::Format {
+            source_name: source,
+            message: "cannot tell the log format from its name or first line; name it with --from".into(),
+        });
     };
+    if format == Format::Mcap {
+        // Decoded as it is read: a run's camera frames need not fit in memory.
+        let input = std::io::BufReader::with_capacity(1 << 16, std::io::Cursor::new(head).chain(file));
+        return mcap_log::read_from(&source, input, len, options).map(|log| (log, format));
+    }
+    let mut bytes = head;
+    file.read_to_end(&mut bytes).map_err(io)?;
     read_bytes(&source, &bytes, format, options).map(|log| (log, format))
 }
 

@@ -7,7 +7,7 @@
 //! travel as extra properties, which Foxglove ignores, so every message reads back unchanged.
 
 use std::collections::{BTreeMap, HashMap};
-use std::io::{Seek, Write};
+use std::io::{Read, Seek, Write};
 
 use base64::Engine as _;
 use base64::engine::general_purpose::STANDARD as BASE64;
@@ -672,36 +672,66 @@ fn tf_for(record: &Record) -> Option<Record> {
 }
 
 pub(crate) fn read(source: &str, bytes: &[u8], options: ReadOptions) -> Result<Log, ReadError> {
-    if !bytes.starts_with(mcap::MAGIC) {
+    read_from(source, bytes, bytes.len() as u64, options)
+}
+
+/// Fills as much of `buf` from `input` as there is, returning how much that was.
+fn read_up_to(input: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut filled = 0;
+    while filled < buf.len() {
+        match input.read(&mut buf[filled..]) {
+            Ok(0) => break,
+            Ok(n) => filled += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(filled)
+}
+
+/// [`read`] from a stream of `len` bytes, decoded as it comes: a file is never held whole
+/// (a robot's run with camera frames is gigabytes, most of them on topics a command passes
+/// over).
+pub(crate) fn read_from(
+    source: &str,
+    mut input: impl Read,
+    len: u64,
+    options: ReadOptions,
+) -> Result<Log, ReadError> {
+    let io = |e: std::io::Error| ReadError::Io { path: source.into(), source: e };
+    let mut magic = [0u8; 8];
+    let got = read_up_to(&mut input, &mut magic[..mcap::MAGIC.len()]).map_err(io)?;
+    if magic[..got] != *mcap::MAGIC {
         return Err(ReadError::Format {
             source_name: source.into(),
             message: "not an MCAP file (no MCAP magic at the start)".into(),
         });
     }
-    // Drive the sans-IO reader over the bytes ourselves so a damaged length field cannot make
-    // it allocate more than the limit (a record is never far larger than the file it is in).
-    let limit = (bytes.len().saturating_mul(16)).clamp(16 << 20, 1 << 30);
+    let mut input = (&magic[..got]).chain(input);
+    // Drive the sans-IO reader ourselves so a damaged length field cannot make it allocate
+    // more than the limit (a record is never far larger than the file it is in).
+    let limit = usize::try_from(len.saturating_mul(16)).unwrap_or(usize::MAX).clamp(16 << 20, 1 << 30);
     let mut reader = mcap::sans_io::MessageReader::new_with_options(
         mcap::sans_io::LinearReaderOptions::default()
             .with_skip_end_magic(true)
             .with_validate_chunk_crcs(true)
             .with_record_length_limit(limit),
     );
-    let mut rest = bytes;
+    let mut at = 0u64;
     let mut log = Log::default();
     let mut index = 0usize;
     while let Some(event) = reader.next_event() {
         let message = match event {
             Ok(mcap::sans_io::MessageReadEvent::ReadRequest(need)) => {
-                let n = need.min(rest.len());
-                reader.insert(n).copy_from_slice(&rest[..n]);
+                // No more than is left: a damaged length field asks for more than the file.
+                let left = usize::try_from(len.saturating_sub(at)).unwrap_or(usize::MAX);
+                let n = read_up_to(&mut input, reader.insert(need.min(left))).map_err(io)?;
                 reader.notify_read(n);
-                rest = &rest[n..];
+                at += n as u64;
                 continue;
             }
             Ok(mcap::sans_io::MessageReadEvent::Message(m)) => m,
             Err(e) => {
-                let at = bytes.len() - rest.len();
                 log.report.damage = Some(format!("damaged after {index} messages (near byte {at}): {e}"));
                 break;
             }
@@ -1008,6 +1038,75 @@ mod tests {
         let mut json: Value = serde_json::from_slice(&encode(&sample()[0]).unwrap()).unwrap();
         json.as_object_mut().unwrap().remove("intensities");
         assert!(conforms(&official, &json, "scan").unwrap_err().contains("intensities"));
+    }
+
+    /// Reads at most `step` bytes a call, as a pipe or a slow disk may.
+    struct Trickle<'a> {
+        bytes: &'a [u8],
+        step: usize,
+    }
+
+    impl Read for Trickle<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let n = buf.len().min(self.step).min(self.bytes.len());
+            buf[..n].copy_from_slice(&self.bytes[..n]);
+            self.bytes = &self.bytes[n..];
+            Ok(n)
+        }
+    }
+
+    #[test]
+    fn a_stream_read_a_few_bytes_at_a_time_gives_what_the_whole_file_gives() {
+        let records: Vec<Record> = (0..40)
+            .flat_map(|i| {
+                sample().into_iter().map(move |mut r| {
+                    r.time = Time::from_nanos(100_000_000 * (i + 1));
+                    r
+                })
+            })
+            .collect();
+        let bytes = write_all(&records);
+        let whole = read("x", &bytes, ReadOptions::default()).unwrap();
+        assert_eq!(whole.records, records);
+        for step in [1, 3, 7, 4096] {
+            let input = Trickle { bytes: &bytes, step };
+            let log = read_from("x", input, bytes.len() as u64, ReadOptions::default()).unwrap();
+            assert_eq!(log.records, records, "{step} bytes a read");
+            assert!(log.report.damage.is_none());
+        }
+        // Cut short (in the summary after the messages' chunk), a stream reads up to the
+        // damage and says where it is, as the bytes do.
+        let cut = &bytes[..bytes.len() / 3];
+        let input = Trickle { bytes: cut, step: 5 };
+        let log = read_from("x", input, cut.len() as u64, ReadOptions::default()).unwrap();
+        let from_bytes = read("x", cut, ReadOptions::default()).unwrap();
+        assert_eq!(log.records, from_bytes.records);
+        assert_eq!(log.report.damage, from_bytes.report.damage);
+        assert!(log.report.damage.is_some());
+    }
+
+    #[test]
+    fn a_file_is_read_as_a_stream_with_what_its_bytes_give() {
+        let bytes = write_all(&sample());
+        let dir = tempfile::tempdir().unwrap();
+        // Told by its name, and by its magic alone.
+        for name in ["run.mcap", "run.bin"] {
+            let path = dir.path().join(name);
+            std::fs::write(&path, &bytes).unwrap();
+            let (log, format) = crate::read_file(&path, None, ReadOptions::default()).unwrap();
+            assert_eq!(format, crate::Format::Mcap);
+            assert_eq!(log.records, sample());
+        }
+        let path = dir.path().join("short.mcap");
+        std::fs::write(&path, &bytes[..bytes.len() - 20]).unwrap();
+        let (log, _) = crate::read_file(&path, None, ReadOptions::default()).unwrap();
+        assert_eq!(
+            log.report.damage,
+            read("x", &bytes[..bytes.len() - 20], ReadOptions::default()).unwrap().report.damage
+        );
+        let missing =
+            crate::read_file(&dir.path().join("none.mcap"), None, ReadOptions::default()).unwrap_err();
+        assert!(matches!(missing, ReadError::Io { .. }), "{missing}");
     }
 
     #[test]
