@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
-use rfidbot_logs::{Format, Log, ReadOptions, read_file};
+use rfidbot_logs::{Format, Log, ReadOptions, ReadReport, read_file, read_file_each};
 
 /// Options shared by every command that reads logs.
 #[derive(Args, Debug, Clone)]
@@ -44,7 +44,26 @@ fn read(
 ) -> Result<(Log, Format)> {
     let (log, format) =
         read_file(path, args.from, ReadOptions { lenient: args.lenient, topics }).context("cannot read")?;
-    let r = &log.report;
+    say(path, &log.report, say_skipped);
+    Ok((log, format))
+}
+
+/// [`read_log`], each record handed to `each` as it is read instead of kept (an MCAP log is
+/// never in memory whole).
+pub fn read_log_each(
+    path: &Path,
+    args: &ReadArgs,
+    say_skipped: bool,
+    each: impl FnMut(rfidbot_msgs::Record),
+) -> Result<(ReadReport, Format)> {
+    let options = ReadOptions { lenient: args.lenient, topics: None };
+    let (report, format) = read_file_each(path, args.from, options, each).context("cannot read")?;
+    say(path, &report, say_skipped);
+    Ok((report, format))
+}
+
+/// Prints to stderr what reading `path` skipped (with `say_skipped`), found bad or cut short.
+fn say(path: &Path, r: &ReadReport, say_skipped: bool) {
     for (what, n) in r.skipped.iter().filter(|_| say_skipped) {
         eprintln!("{}: skipped {n} × {what}", path.display());
     }
@@ -55,7 +74,6 @@ fn read(
     if let Some(d) = &r.damage {
         eprintln!("warning: {}: {d}; everything before it was read", path.display());
     }
-    Ok((log, format))
 }
 
 /// Reads several logs and merges their records in time order (stable: records with equal times

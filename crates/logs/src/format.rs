@@ -8,7 +8,8 @@ use rfidbot_msgs::Record;
 
 use crate::text::maybe_gunzip;
 use crate::{
-    Log, ReadError, ReadOptions, WriteOptions, WriteReport, carmen, mcap_log, player, rfid_log, tum,
+    Log, ReadError, ReadOptions, ReadReport, WriteOptions, WriteReport, carmen, mcap_log, player, rfid_log,
+    tum,
 };
 
 /// A log format rfidbot reads and writes.
@@ -128,6 +129,20 @@ pub fn read_file(
     format: Option<Format>,
     options: ReadOptions,
 ) -> Result<(Log, Format), ReadError> {
+    let mut records = Vec::new();
+    let (report, format) = read_file_each(path, format, options, |r| records.push(r))?;
+    Ok((Log { records, report }, format))
+}
+
+/// [`read_file`], each record handed to `each` as it is read instead of kept: an MCAP file
+/// is decoded as it streams in, so what a command does not keep is never in memory at once
+/// (a text log is read whole, then handed over record by record).
+pub fn read_file_each(
+    path: &Path,
+    format: Option<Format>,
+    options: ReadOptions,
+    mut each: impl FnMut(Record),
+) -> Result<(ReadReport, Format), ReadError> {
     let io = |source| ReadError::Io { path: path.to_owned(), source };
     let source = path.display().to_string();
     let mut file = std::fs::File::open(path).map_err(io)?;
@@ -147,11 +162,13 @@ pub fn read_file(
     if format == Format::Mcap {
         // Decoded as it is read: a run's camera frames need not fit in memory.
         let input = std::io::BufReader::with_capacity(1 << 16, std::io::Cursor::new(head).chain(file));
-        return mcap_log::read_from(&source, input, len, options).map(|log| (log, format));
+        return mcap_log::read_from(&source, input, len, options, &mut each).map(|report| (report, format));
     }
     let mut bytes = head;
     file.read_to_end(&mut bytes).map_err(io)?;
-    read_bytes(&source, &bytes, format, options).map(|log| (log, format))
+    let log = read_bytes(&source, &bytes, format, options)?;
+    log.records.into_iter().for_each(each);
+    Ok((log.report, format))
 }
 
 /// Writes records in a format into memory.

@@ -26,7 +26,7 @@ mod text;
 mod tum;
 
 pub use error::ReadError;
-pub use format::{Format, read_bytes, read_file, write_bytes, write_file};
+pub use format::{Format, read_bytes, read_file, read_file_each, write_bytes, write_file};
 pub use log::{Log, ReadOptions, ReadReport, WriteOptions, WriteReport, laser_mount};
 pub use mcap_log::{McapRecorder, RecordError, schemas};
 pub use tum::{default_pose_topic, pose_of};

@@ -18,7 +18,7 @@ use rfidbot_msgs::{
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::{Log, ReadError, ReadOptions};
+use crate::{Log, ReadError, ReadOptions, ReadReport};
 
 /// Frame names used in the Foxglove messages.
 pub(crate) const ODOM_FRAME: &str = "odom";
@@ -672,7 +672,9 @@ fn tf_for(record: &Record) -> Option<Record> {
 }
 
 pub(crate) fn read(source: &str, bytes: &[u8], options: ReadOptions) -> Result<Log, ReadError> {
-    read_from(source, bytes, bytes.len() as u64, options)
+    let mut records = Vec::new();
+    let report = read_from(source, bytes, bytes.len() as u64, options, &mut |r| records.push(r))?;
+    Ok(Log { records, report })
 }
 
 /// Fills as much of `buf` from `input` as there is, returning how much that was.
@@ -689,15 +691,16 @@ fn read_up_to(input: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
     Ok(filled)
 }
 
-/// [`read`] from a stream of `len` bytes, decoded as it comes: a file is never held whole
-/// (a robot's run with camera frames is gigabytes, most of them on topics a command passes
-/// over).
+/// [`read`] from a stream of `len` bytes, decoded as it comes and each record handed to
+/// `each`: a file is never held whole (a robot's run with camera frames is gigabytes, most of
+/// them on topics a command passes over).
 pub(crate) fn read_from(
     source: &str,
     mut input: impl Read,
     len: u64,
     options: ReadOptions,
-) -> Result<Log, ReadError> {
+    each: &mut dyn FnMut(Record),
+) -> Result<ReadReport, ReadError> {
     let io = |e: std::io::Error| ReadError::Io { path: source.into(), source: e };
     let mut magic = [0u8; 8];
     let got = read_up_to(&mut input, &mut magic[..mcap::MAGIC.len()]).map_err(io)?;
@@ -718,7 +721,7 @@ pub(crate) fn read_from(
             .with_record_length_limit(limit),
     );
     let mut at = 0u64;
-    let mut log = Log::default();
+    let mut report = ReadReport::default();
     let mut index = 0usize;
     while let Some(event) = reader.next_event() {
         let message = match event {
@@ -732,7 +735,7 @@ pub(crate) fn read_from(
             }
             Ok(mcap::sans_io::MessageReadEvent::Message(m)) => m,
             Err(e) => {
-                log.report.damage = Some(format!("damaged after {index} messages (near byte {at}): {e}"));
+                report.damage = Some(format!("damaged after {index} messages (near byte {at}): {e}"));
                 break;
             }
         };
@@ -742,17 +745,17 @@ pub(crate) fn read_from(
         }
         let topic = message.channel.topic.clone();
         let Some(schema) = message.channel.schema.as_ref() else {
-            log.report.skip(format!("mcap channel {topic} without a schema"));
+            report.skip(format!("mcap channel {topic} without a schema"));
             continue;
         };
         if message.channel.message_encoding != "json" {
-            log.report.skip(format!("mcap {} messages on {topic}", message.channel.message_encoding));
+            report.skip(format!("mcap {} messages on {topic}", message.channel.message_encoding));
             continue;
         }
         let time = Time::from_nanos(i64::try_from(message.log_time).unwrap_or(i64::MAX));
         match decode(&schema.name, &message.data) {
-            Ok(Some(m)) => log.records.push(Record::new(time, topic, m)),
-            Ok(None) => log.report.skip(format!("mcap schema {} on {topic}", schema.name)),
+            Ok(Some(m)) => each(Record::new(time, topic, m)),
+            Ok(None) => report.skip(format!("mcap schema {} on {topic}", schema.name)),
             Err(e) => {
                 let error = ReadError::Binary {
                     source_name: source.into(),
@@ -762,12 +765,12 @@ pub(crate) fn read_from(
                 if !options.lenient {
                     return Err(error);
                 }
-                log.report.bad += 1;
-                log.report.first_bad.get_or_insert(error);
+                report.bad += 1;
+                report.first_bad.get_or_insert(error);
             }
         }
     }
-    Ok(log)
+    Ok(report)
 }
 
 #[cfg(test)]
@@ -1070,19 +1073,23 @@ mod tests {
         assert_eq!(whole.records, records);
         for step in [1, 3, 7, 4096] {
             let input = Trickle { bytes: &bytes, step };
-            let log = read_from("x", input, bytes.len() as u64, ReadOptions::default()).unwrap();
-            assert_eq!(log.records, records, "{step} bytes a read");
-            assert!(log.report.damage.is_none());
+            let mut got = Vec::new();
+            let report =
+                read_from("x", input, bytes.len() as u64, ReadOptions::default(), &mut |r| got.push(r));
+            assert_eq!(got, records, "{step} bytes a read");
+            assert!(report.unwrap().damage.is_none());
         }
         // Cut short (in the summary after the messages' chunk), a stream reads up to the
         // damage and says where it is, as the bytes do.
         let cut = &bytes[..bytes.len() / 3];
         let input = Trickle { bytes: cut, step: 5 };
-        let log = read_from("x", input, cut.len() as u64, ReadOptions::default()).unwrap();
+        let mut got = Vec::new();
+        let report =
+            read_from("x", input, cut.len() as u64, ReadOptions::default(), &mut |r| got.push(r)).unwrap();
         let from_bytes = read("x", cut, ReadOptions::default()).unwrap();
-        assert_eq!(log.records, from_bytes.records);
-        assert_eq!(log.report.damage, from_bytes.report.damage);
-        assert!(log.report.damage.is_some());
+        assert_eq!(got, from_bytes.records);
+        assert_eq!(report.damage, from_bytes.report.damage);
+        assert!(report.damage.is_some());
     }
 
     #[test]

@@ -31,20 +31,39 @@ impl TopicSummary {
 
 /// Per-topic summaries, sorted by topic name.
 pub fn topics(records: &[Record]) -> Vec<TopicSummary> {
-    let mut by_topic: BTreeMap<&str, TopicSummary> = BTreeMap::new();
-    for r in records {
-        let s = by_topic.entry(&r.topic).or_insert_with(|| TopicSummary {
-            topic: r.topic.clone(),
-            kind: r.message.kind(),
-            count: 0,
-            first: r.time,
-            last: r.time,
-        });
+    let mut tally = TopicTally::default();
+    records.iter().for_each(|r| tally.add(r));
+    tally.finish()
+}
+
+/// [`topics`] taken a record at a time, for a log too large to hold.
+#[derive(Debug, Default)]
+pub struct TopicTally {
+    by_topic: BTreeMap<String, TopicSummary>,
+}
+
+impl TopicTally {
+    /// Counts one record.
+    pub fn add(&mut self, r: &Record) {
+        let s = match self.by_topic.get_mut(&r.topic) {
+            Some(s) => s,
+            None => self.by_topic.entry(r.topic.clone()).or_insert(TopicSummary {
+                topic: r.topic.clone(),
+                kind: r.message.kind(),
+                count: 0,
+                first: r.time,
+                last: r.time,
+            }),
+        };
         s.count += 1;
         s.first = s.first.min(r.time);
         s.last = s.last.max(r.time);
     }
-    by_topic.into_values().collect()
+
+    /// The summaries, sorted by topic name.
+    pub fn finish(self) -> Vec<TopicSummary> {
+        self.by_topic.into_values().collect()
+    }
 }
 
 /// One unique tag.

@@ -4,7 +4,7 @@ use anyhow::Result;
 use clap::Args;
 use rfidbot_logs::summary;
 
-use crate::input::{ReadArgs, read_log};
+use crate::input::{ReadArgs, read_log_each};
 
 /// Show what a log holds: format, topics, message counts, rates and time span.
 ///
@@ -23,9 +23,15 @@ pub struct InfoArgs {
 impl InfoArgs {
     pub fn run(self) -> Result<()> {
         for path in &self.logs {
-            let (log, format) = read_log(path, &self.read, false)?;
-            let topics = summary::topics(&log.records);
-            println!("{}: {format}, {} records", path.display(), log.records.len());
+            // Counted as read, not held: a robot's run with camera frames is gigabytes.
+            let mut tally = summary::TopicTally::default();
+            let mut records = 0usize;
+            let (report, format) = read_log_each(path, &self.read, false, |r| {
+                tally.add(&r);
+                records += 1;
+            })?;
+            let topics = tally.finish();
+            println!("{}: {format}, {records} records", path.display());
             if let (Some(first), Some(last)) =
                 (topics.iter().map(|t| t.first).min(), topics.iter().map(|t| t.last).max())
             {
@@ -42,7 +48,7 @@ impl InfoArgs {
                 let kind = format!("{:?}", t.kind);
                 println!("  {:<width$}  {kind:<16}  {:>8}  {:>6.2} Hz", t.topic, t.count, t.rate_hz());
             }
-            for (what, n) in &log.report.skipped {
+            for (what, n) in &report.skipped {
                 println!("  skipped {n} × {what}");
             }
         }
