@@ -8,7 +8,7 @@ use rfidbot_heatmap::{Estimate, EstimateOptions, Heatmap, Trajectory, cycles, es
 use rfidbot_msgs::{Message, Pose2, Record, Time, topics};
 use rfidbot_slam::eval;
 
-use crate::input::{ReadArgs, poses_on, read_log, stamped};
+use crate::input::{ReadArgs, poses_on, read_topics, stamped};
 
 /// Per-tag RFID heatmaps and tag positions from a run's reads and the robot's path.
 ///
@@ -58,7 +58,16 @@ impl HeatmapArgs {
         if !(self.resolution >= 0.02 && self.resolution <= 5.0) {
             bail!("--resolution must be between 0.02 and 5 m");
         }
-        let (log, _) = read_log(&self.log, &self.read, true)?;
+        // What a heatmap needs; a run's camera frames and robot state are passed over unread.
+        let wanted = &[
+            topics::RFID_READS,
+            topics::LOCALIZATION_POSE,
+            topics::GROUND_TRUTH_POSE,
+            topics::GROUND_TRUTH_TAGS,
+            topics::ODOM,
+            topics::SCAN,
+        ];
+        let (log, _) = read_topics(&self.log, &self.read, wanted)?;
         let mut records = log.records;
         records.sort_by_key(|r| r.time);
         let (poses, source) = match &self.trajectory {
