@@ -52,6 +52,53 @@ fn player_and_rfid_logs_merge_into_one_mcap() {
 }
 
 #[test]
+fn frames_writes_a_runs_camera_frames_and_their_index() {
+    use rfidbot_msgs::{CameraFrame, Message, Odometry, Pose2, Record, Time, topics};
+    let dir = tempfile::tempdir().unwrap();
+    let frame = |i: u8| {
+        let data = vec![0xFF, 0xD8, i, i, 0xFF, 0xD9];
+        Record::new(
+            Time::from_nanos(1_000_000_000 + 100_000_000 * i64::from(i)),
+            topics::CAMERA,
+            Message::CameraFrame(CameraFrame { format: "jpeg".into(), data }),
+        )
+    };
+    let odom = Message::Odometry(Odometry {
+        pose: Pose2::new(0.0, 0.0, 0.0),
+        vx: 0.0,
+        vy: 0.0,
+        omega: 0.0,
+        stall: false,
+    });
+    let records = vec![
+        frame(0),
+        Record::new(Time::from_nanos(1_050_000_000), topics::ODOM, odom.clone()),
+        frame(1),
+        frame(2),
+    ];
+    let log = dir.path().join("run.mcap");
+    let options = rfidbot_logs::WriteOptions::default();
+    rfidbot_logs::write_file(&log, &records, rfidbot_logs::Format::Mcap, &options).unwrap();
+    let out = dir.path().join("frames");
+    let (said, _) = ok(&["frames", log.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert!(said.contains("wrote 3 frames"), "{said}");
+    for i in 0..3u8 {
+        assert_eq!(
+            std::fs::read(out.join(format!("00000{i}.jpg"))).unwrap(),
+            vec![0xFF, 0xD8, i, i, 0xFF, 0xD9]
+        );
+    }
+    let index = std::fs::read_to_string(out.join("index.txt")).unwrap();
+    assert_eq!(index, "0 1.000000 000000.jpg\n1 1.100000 000001.jpg\n2 1.200000 000002.jpg\n");
+    // A log without frames is an error, and says so.
+    let bare = dir.path().join("bare.mcap");
+    rfidbot_logs::write_file(&bare, &records[1..2], rfidbot_logs::Format::Mcap, &options).unwrap();
+    let failed = rfidbot(&["frames", bare.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_eq!(failed.status.code(), Some(1));
+    assert!(text(&failed.stderr).contains("has no camera frames"), "{}", text(&failed.stderr));
+}
+
+#[test]
 fn tags_lists_the_report_log_in_first_seen_order() {
     let (out, _) = ok(&["tags", "--json", &repo("fixtures/report/rfidtags.log")]);
     let rows: serde_json::Value = serde_json::from_str(&out).unwrap();

@@ -48,15 +48,16 @@ fn read(
     Ok((log, format))
 }
 
-/// [`read_log`], each record handed to `each` as it is read instead of kept (an MCAP log is
-/// never in memory whole).
+/// [`read_log`] (only `topics`, if given), each record handed to `each` as it is read
+/// instead of kept (an MCAP log is never in memory whole).
 pub fn read_log_each(
     path: &Path,
     args: &ReadArgs,
     say_skipped: bool,
+    topics: Option<&'static [&'static str]>,
     each: impl FnMut(rfidbot_msgs::Record),
 ) -> Result<(ReadReport, Format)> {
-    let options = ReadOptions { lenient: args.lenient, topics: None };
+    let options = ReadOptions { lenient: args.lenient, topics };
     let (report, format) = read_file_each(path, args.from, options, each).context("cannot read")?;
     say(path, &report, say_skipped);
     Ok((report, format))

@@ -2,9 +2,9 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use rfidbot_msgs::Message;
+use rfidbot_msgs::{Message, topics};
 
-use crate::input::{ReadArgs, read_log};
+use crate::input::{ReadArgs, read_log, read_log_each};
 
 /// Print robot.toml's settings: --example prints the commented defaults; with FILE, checks it.
 ///
@@ -120,13 +120,17 @@ pub struct FramesArgs {
 
 impl FramesArgs {
     pub fn run(self) -> Result<()> {
-        let (log, _) = read_log(&self.log, &self.read, true)?;
         std::fs::create_dir_all(&self.output)
             .with_context(|| format!("cannot create {}", self.output.display()))?;
+        // Written as they are read: an hour's frames are gigabytes.
         let mut index = String::new();
         let mut n = 0usize;
-        for r in &log.records {
-            let Message::CameraFrame(f) = &r.message else { continue };
+        let mut failed = None;
+        read_log_each(&self.log, &self.read, true, Some(&[topics::CAMERA]), |r| {
+            let Message::CameraFrame(f) = &r.message else { return };
+            if failed.is_some() {
+                return;
+            }
             let ext = if f.format.eq_ignore_ascii_case("jpeg") || f.format.eq_ignore_ascii_case("jpg") {
                 "jpg"
             } else {
@@ -134,9 +138,15 @@ impl FramesArgs {
             };
             let name = format!("{n:06}.{ext}");
             let path = self.output.join(&name);
-            std::fs::write(&path, &f.data).with_context(|| format!("cannot write {}", path.display()))?;
+            if let Err(e) = std::fs::write(&path, &f.data) {
+                failed = Some(anyhow::Error::new(e).context(format!("cannot write {}", path.display())));
+                return;
+            }
             index.push_str(&format!("{n} {} {name}\n", r.time.decimal(6)));
             n += 1;
+        })?;
+        if let Some(e) = failed {
+            return Err(e);
         }
         if n == 0 {
             bail!("{} has no camera frames", self.log.display());

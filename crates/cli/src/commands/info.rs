@@ -26,7 +26,7 @@ impl InfoArgs {
             // Counted as read, not held: a robot's run with camera frames is gigabytes.
             let mut tally = summary::TopicTally::default();
             let mut records = 0usize;
-            let (report, format) = read_log_each(path, &self.read, false, |r| {
+            let (report, format) = read_log_each(path, &self.read, false, None, |r| {
                 tally.add(&r);
                 records += 1;
             })?;
