@@ -148,32 +148,50 @@ impl LocalField {
             });
         }
         self.seen = seen;
+        // The distances to unseen space, over each run of neighbouring tiles in a row at once
+        // (the margin a tile's window needs is shared by its neighbours'), then the values.
+        for ty in 0..tiles_y {
+            let row = &unseen_moved[ty * tiles_x..(ty + 1) * tiles_x];
+            let mut tx = 0;
+            while tx < tiles_x {
+                if !row[tx] {
+                    tx += 1;
+                    continue;
+                }
+                let end = tx + row[tx..].iter().take_while(|m| **m).count();
+                self.unseen_distances(tx * TILE, end * TILE, ty * TILE, reach);
+                tx = end;
+            }
+        }
         for (t, _) in dirty.iter().enumerate().filter(|(_, d)| **d) {
-            self.rework(t % tiles_x * TILE, t / tiles_x * TILE, reach, unseen_moved[t]);
+            self.rework(t % tiles_x * TILE, t / tiles_x * TILE);
         }
     }
 
-    /// Works out the values of the tile at cell `(x0, y0)` again (with `unseen_moved`, its
-    /// distances to unseen space first), and its coarse cells.
-    fn rework(&mut self, x0: usize, y0: usize, reach: usize, unseen_moved: bool) {
+    /// Works out the distances to unseen space again over the cells `x0..x1` (clipped to the
+    /// grid) of the tile row from `y0`, from the cells seen as far around them as can matter.
+    fn unseen_distances(&mut self, x0: usize, x1: usize, y0: usize, reach: usize) {
+        let g = self.fine.geometry;
+        let (x1, y1) = (x1.min(g.width), (y0 + TILE).min(g.height));
+        let (wx0, wy0) = (x0.saturating_sub(reach), y0.saturating_sub(reach));
+        let (wx1, wy1) = ((x1 + reach).min(g.width), (y1 + reach).min(g.height));
+        let ww = wx1 - wx0;
+        let mut unseen = Vec::with_capacity(ww * (wy1 - wy0));
+        for y in wy0..wy1 {
+            unseen.extend(self.seen[y * g.width + wx0..y * g.width + wx1].iter().map(|s| !s));
+        }
+        let to_unseen = chamfer(&unseen, ww, wy1 - wy0, self.fine.unseen_cap());
+        for y in y0..y1 {
+            let (row, window_row) = (y * g.width, (y - wy0) * ww);
+            self.to_unseen[row + x0..row + x1]
+                .copy_from_slice(&to_unseen[window_row + x0 - wx0..window_row + x1 - wx0]);
+        }
+    }
+
+    /// Works out the values of the tile at cell `(x0, y0)` again, and its coarse cells.
+    fn rework(&mut self, x0: usize, y0: usize) {
         let g = self.fine.geometry;
         let (x1, y1) = ((x0 + TILE).min(g.width), (y0 + TILE).min(g.height));
-        if unseen_moved {
-            // Over the tile and as far around it as can matter.
-            let (wx0, wy0) = (x0.saturating_sub(reach), y0.saturating_sub(reach));
-            let (wx1, wy1) = ((x1 + reach).min(g.width), (y1 + reach).min(g.height));
-            let ww = wx1 - wx0;
-            let mut unseen = Vec::with_capacity(ww * (wy1 - wy0));
-            for y in wy0..wy1 {
-                unseen.extend(self.seen[y * g.width + wx0..y * g.width + wx1].iter().map(|s| !s));
-            }
-            let to_unseen = chamfer(&unseen, ww, wy1 - wy0, self.fine.unseen_cap());
-            for y in y0..y1 {
-                let (row, window_row) = (y * g.width, (y - wy0) * ww);
-                self.to_unseen[row + x0..row + x1]
-                    .copy_from_slice(&to_unseen[window_row + x0 - wx0..window_row + x1 - wx0]);
-            }
-        }
         for y in y0..y1 {
             for x in x0..x1 {
                 let i = y * g.width + x;
@@ -204,12 +222,20 @@ mod tests {
     /// A room's walls seen from `(x, y)`: points every half cell on the walls within 3 m
     /// and the rays to them.
     fn scan_from(x: f64, y: f64) -> (Vec<[f64; 2]>, Vec<Segment>) {
+        sparse_scan_from(x, y, 1)
+    }
+
+    /// [`scan_from`] with a ray to only every `every`th point: unseen gaps between the rays
+    /// inside the room, as a long-range scan's beams leave far out.
+    fn sparse_scan_from(x: f64, y: f64, every: usize) -> (Vec<[f64; 2]>, Vec<Segment>) {
         let mut points = Vec::new();
         let mut rays = Vec::new();
         let mut wall = |p: [f64; 2]| {
             if (p[0] - x).hypot(p[1] - y) < 3.0 {
+                if points.len() % every == 0 {
+                    rays.push(([x, y], p));
+                }
                 points.push(p);
-                rays.push(([x, y], p));
             }
         };
         for i in 0..=160 {
@@ -246,9 +272,10 @@ mod tests {
     proptest! {
         #[test]
         fn inserting_scans_gives_the_field_built_from_them_all(
-            xs in proptest::collection::vec((0.3f64..3.7, 0.3f64..2.2), 2..5)
+            xs in proptest::collection::vec((0.3f64..3.7, 0.3f64..2.2), 2..5),
+            every in 1usize..40,
         ) {
-            let scans: Vec<_> = xs.iter().map(|&(x, y)| scan_from(x, y)).collect();
+            let scans: Vec<_> = xs.iter().map(|&(x, y)| sparse_scan_from(x, y, every)).collect();
             let all_points = first_per_half_cell(&scans);
             let all_rays: Vec<Segment> = scans.iter().flat_map(|s| s.1.clone()).collect();
             // A grid large enough for every scan, so that nothing is left out.
