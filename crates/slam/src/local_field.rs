@@ -192,23 +192,33 @@ impl LocalField {
     fn rework(&mut self, x0: usize, y0: usize) {
         let g = self.fine.geometry;
         let (x1, y1) = ((x0 + TILE).min(g.width), (y0 + TILE).min(g.height));
+        let mut row = [0f32; TILE];
         for y in y0..y1 {
-            for x in x0..x1 {
-                let i = y * g.width + x;
-                let vouched = self.fine.vouched(self.raw[i], self.seen[i], self.to_unseen[i]);
-                self.fine.values_mut()[i] = vouched;
+            let cells = y * g.width + x0..y * g.width + x1;
+            let out = &mut row[..x1 - x0];
+            for (((o, &v), &seen), &du) in out
+                .iter_mut()
+                .zip(&self.raw[cells.clone()])
+                .zip(&self.seen[cells.clone()])
+                .zip(&self.to_unseen[cells.clone()])
+            {
+                *o = self.fine.vouched(v, seen, du);
             }
+            self.fine.values_mut()[cells].copy_from_slice(out);
         }
-        let cw = self.coarse.geometry.width;
+        let (cw, values) = (self.coarse.geometry.width, self.fine.values());
+        let coarse = self.coarse.values_mut();
         for cy in y0 / COARSE..y1.div_ceil(COARSE) {
+            let rows = cy * COARSE..((cy + 1) * COARSE).min(g.height);
             for cx in x0 / COARSE..x1.div_ceil(COARSE) {
+                let columns = cx * COARSE..((cx + 1) * COARSE).min(g.width);
                 let mut best = 0f32;
-                for y in cy * COARSE..((cy + 1) * COARSE).min(g.height) {
-                    for x in cx * COARSE..((cx + 1) * COARSE).min(g.width) {
-                        best = best.max(self.fine.cell(x as i64, y as i64));
+                for y in rows.clone() {
+                    for &v in &values[y * g.width + columns.start..y * g.width + columns.end] {
+                        best = best.max(v);
                     }
                 }
-                self.coarse.values_mut()[cy * cw + cx] = best;
+                coarse[cy * cw + cx] = best;
             }
         }
     }
