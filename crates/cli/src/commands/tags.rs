@@ -3,8 +3,9 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 use rfidbot_logs::summary;
+use rfidbot_msgs::{Message, Time};
 
-use crate::input::{ReadArgs, read_merged};
+use crate::input::{ReadArgs, read_log_each};
 
 /// List every unique RFID tag in the order first seen (the report's QuickRFIDView).
 ///
@@ -29,9 +30,31 @@ pub struct TagsArgs {
 
 impl TagsArgs {
     pub fn run(self) -> Result<()> {
-        let records = read_merged(&self.logs, &self.read)?;
-        let tags = summary::tags(&records);
-        let start = records.first().map(|r| r.time);
+        // Only the read cycles are kept (a run's camera frames are gigabytes), in the order
+        // the logs merged by time would give them; times are from the first record of any
+        // topic (the earliest, with several logs).
+        let mut cycles = Vec::new();
+        let mut start: Option<Time> = None;
+        for path in &self.logs {
+            let mut n = 0usize;
+            let several = self.logs.len() > 1;
+            let (_, format) = read_log_each(path, &self.read, true, None, |r| {
+                n += 1;
+                start = match start {
+                    Some(s) if several => Some(s.min(r.time)),
+                    Some(s) => Some(s),
+                    None => Some(r.time),
+                };
+                if matches!(r.message, Message::TagReads(_)) {
+                    cycles.push(r);
+                }
+            })?;
+            eprintln!("read {n} records from {} ({format})", path.display());
+        }
+        if self.logs.len() > 1 {
+            cycles.sort_by_key(|r| r.time);
+        }
+        let tags = summary::tags(&cycles);
         if self.json {
             let rows: Vec<_> = tags
                 .iter()
