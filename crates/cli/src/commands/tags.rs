@@ -35,23 +35,23 @@ impl TagsArgs {
         // topic (the earliest, with several logs).
         let mut cycles = Vec::new();
         let mut start: Option<Time> = None;
+        let several = self.logs.len() > 1;
         for path in &self.logs {
             let mut n = 0usize;
-            let several = self.logs.len() > 1;
             let (_, format) = read_log_each(path, &self.read, true, None, |r| {
                 n += 1;
-                start = match start {
-                    Some(s) if several => Some(s.min(r.time)),
-                    Some(s) => Some(s),
-                    None => Some(r.time),
-                };
+                start = Some(match start {
+                    Some(s) if several => s.min(r.time),
+                    Some(s) => s,
+                    None => r.time,
+                });
                 if matches!(r.message, Message::TagReads(_)) {
                     cycles.push(r);
                 }
             })?;
             eprintln!("read {n} records from {} ({format})", path.display());
         }
-        if self.logs.len() > 1 {
+        if several {
             cycles.sort_by_key(|r| r.time);
         }
         let tags = summary::tags(&cycles);
