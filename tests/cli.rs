@@ -99,6 +99,69 @@ fn frames_writes_a_runs_camera_frames_and_their_index() {
 }
 
 #[test]
+fn replay_rerecords_a_log_as_it_was_and_puts_a_clock_stepping_back_in_order() {
+    use rfidbot_msgs::{Message, Odometry, Pose2, Record, Time, topics};
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).display().to_string();
+    // A simulated run, as fast as possible: every record comes back, none doubled (the log
+    // has its /tf already), though the bus holds only 65 536 for a recorder that falls behind.
+    let run = path("run.mcap");
+    ok(&["sim", "seed-test1", "-o", &run, "--duration", "240", "-q"]);
+    let copy = path("copy.mcap");
+    let (said, _) = ok(&["replay", &run, "--speed", "0", "-q", "-o", &copy]);
+    let (original, replayed) = (read_mcap(Path::new(&run)), read_mcap(Path::new(&copy)));
+    assert!(original.records.len() > 70_000, "{}", original.records.len());
+    assert!(said.contains(&format!("wrote {} records", original.records.len())), "{said}");
+    let mut sorted = original.records.clone();
+    sorted.sort_by_key(|r| r.time);
+    assert_eq!(replayed.records, sorted);
+
+    // A clock that steps back by 0.8 s (as the Intel logs' laser clock does): published in
+    // time order; a step back beyond the window comes late, and is said.
+    let odom = |ms: i64| {
+        let o = Odometry {
+            pose: Pose2::new(ms as f64 / 1e3, 0.0, 0.0),
+            vx: 0.0,
+            vy: 0.0,
+            omega: 0.0,
+            stall: false,
+        };
+        Record::new(
+            Time::from_nanos(1_000_000_000 * 1000 + ms * 1_000_000),
+            topics::ODOM,
+            Message::Odometry(o),
+        )
+    };
+    let stepping = path("stepping.mcap");
+    let times = [0, 500, 1000, 200, 1500, 9000, 2000];
+    let records: Vec<Record> = times.iter().map(|&t| odom(t)).collect();
+    let options = rfidbot_logs::WriteOptions::default();
+    rfidbot_logs::write_file(Path::new(&stepping), &records, rfidbot_logs::Format::Mcap, &options).unwrap();
+    let again = path("again.mcap");
+    let (said, warned) = ok(&["replay", &stepping, "--speed", "0", "-q", "-o", &again]);
+    assert!(said.contains("replayed 7 records (9.0 s of log)"), "{said}");
+    let got: Vec<i64> = read_mcap(Path::new(&again))
+        .records
+        .iter()
+        .filter(|r| r.topic == topics::ODOM)
+        .map(|r| (r.time.nanos() / 1_000_000) % 1_000_000)
+        .collect();
+    assert_eq!(got, [0, 200, 500, 1000, 1500, 2000, 9000]);
+    assert!(!warned.contains("late"), "{warned}");
+    let far = path("far.mcap");
+    let records: Vec<Record> = [0, 1000, 7000, 500].iter().map(|&t| odom(t)).collect();
+    rfidbot_logs::write_file(Path::new(&far), &records, rfidbot_logs::Format::Mcap, &options).unwrap();
+    let (_, warned) = ok(&["replay", &far, "--speed", "0", "-q"]);
+    assert!(warned.contains("1 records came more than 5 s after a later one"), "{warned}");
+
+    // A log that cannot be read fails, and writes nothing.
+    let none = path("none.mcap");
+    let failed = rfidbot(&["replay", &path("missing.mcap"), "-q", "-o", &none]);
+    assert_eq!(failed.status.code(), Some(1));
+    assert!(!Path::new(&none).exists());
+}
+
+#[test]
 fn tags_lists_the_report_log_in_first_seen_order() {
     let (out, _) = ok(&["tags", "--json", &repo("fixtures/report/rfidtags.log")]);
     let rows: serde_json::Value = serde_json::from_str(&out).unwrap();

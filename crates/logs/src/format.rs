@@ -191,12 +191,7 @@ pub fn write_bytes(
 fn write_mcap(records: &[Record], options: &WriteOptions) -> Result<(Vec<u8>, WriteReport), String> {
     // Not when the records have the odometry's transforms already (a static one, the laser's
     // mount, leaves the scans still to be placed).
-    let odometry_tf = |r: &Record| {
-        r.topic == rfidbot_msgs::topics::TF
-            && matches!(&r.message, rfidbot_msgs::Message::Transform(t)
-                if t.parent == crate::mcap_log::ODOM_FRAME && t.child == crate::mcap_log::BASE_FRAME)
-    };
-    let derive_tf = options.derive_tf && !records.iter().any(odometry_tf);
+    let derive_tf = options.derive_tf && !records.iter().any(mcap_log::is_odometry_tf);
     let mut recorder = mcap_log::McapRecorder::new(std::io::Cursor::new(Vec::new()))
         .map_err(|e| e.to_string())?
         .derive_tf(derive_tf);

@@ -23,10 +23,12 @@ mod player;
 mod rfid_log;
 pub mod summary;
 mod text;
+mod time_order;
 mod tum;
 
 pub use error::ReadError;
 pub use format::{Format, read_bytes, read_file, read_file_each, write_bytes, write_file};
 pub use log::{Log, ReadOptions, ReadReport, WriteOptions, WriteReport, laser_mount};
 pub use mcap_log::{McapRecorder, RecordError, schemas};
+pub use time_order::TimeOrder;
 pub use tum::{default_pose_topic, pose_of};

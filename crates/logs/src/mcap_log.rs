@@ -572,6 +572,9 @@ pub struct McapRecorder<W: Write + Seek> {
     channels: HashMap<(String, Schema), u16>,
     sequence: u32,
     derive_tf: bool,
+    /// The transform derived from the last `/odom`, written before the next record unless that
+    /// is the log's own.
+    derived: Option<Record>,
 }
 
 impl<W: Write + Seek> McapRecorder<W> {
@@ -589,11 +592,14 @@ impl<W: Write + Seek> McapRecorder<W> {
             channels: HashMap::new(),
             sequence: 0,
             derive_tf: false,
+            derived: None,
         })
     }
 
     /// With `on`, every `/odom` record is followed by a `/tf` transform `odom → base_link`, so
-    /// Foxglove's 3D panel can place the scans.
+    /// Foxglove's 3D panel can place the scans, until the records bring such transforms of
+    /// their own (a log recorded with them, replayed): from the first, none is derived, and
+    /// one derived for the `/odom` just before it is left out.
     pub fn derive_tf(mut self, on: bool) -> Self {
         self.derive_tf = on;
         self
@@ -601,11 +607,21 @@ impl<W: Write + Seek> McapRecorder<W> {
 
     /// Writes one record (and its derived `/tf`, if enabled).
     pub fn write(&mut self, record: &Record) -> Result<(), RecordError> {
-        self.write_one(record)?;
-        if let Some(tf) = self.derive_tf.then(|| tf_for(record)).flatten() {
-            self.write_one(&tf)?;
+        if is_odometry_tf(record) {
+            self.derive_tf = false;
+            self.derived = None;
         }
+        self.write_derived()?;
+        self.write_one(record)?;
+        self.derived = self.derive_tf.then(|| tf_for(record)).flatten();
         Ok(())
+    }
+
+    fn write_derived(&mut self) -> Result<(), RecordError> {
+        match self.derived.take() {
+            Some(tf) => self.write_one(&tf),
+            None => Ok(()),
+        }
     }
 
     fn write_one(&mut self, record: &Record) -> Result<(), RecordError> {
@@ -644,15 +660,23 @@ impl<W: Write + Seek> McapRecorder<W> {
 
     /// Ends the current chunk and flushes it to the file.
     pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.write_derived()?;
         self.writer.flush()?;
         Ok(())
     }
 
     /// Writes the summary and returns the underlying writer.
     pub fn finish(mut self) -> Result<W, RecordError> {
+        self.write_derived()?;
         self.writer.finish()?;
         Ok(self.writer.into_inner())
     }
+}
+
+/// Whether `record` is an `odom → base_link` transform on `/tf` (what [`tf_for`] derives).
+pub(crate) fn is_odometry_tf(record: &Record) -> bool {
+    record.topic == topics::TF
+        && matches!(&record.message, Message::Transform(t) if t.parent == ODOM_FRAME && t.child == BASE_FRAME)
 }
 
 /// The `/tf` record `odom → base_link` for an odometry record.
@@ -815,6 +839,44 @@ mod tests {
             rec.write(r).unwrap();
         }
         rec.finish().unwrap().into_inner()
+    }
+
+    #[test]
+    fn odometry_transforms_are_derived_until_the_records_bring_their_own() {
+        let odom = |s: i64| {
+            let o =
+                Odometry { pose: Pose2::new(s as f64, 0.0, 0.0), vx: 0.0, vy: 0.0, omega: 0.0, stall: false };
+            Record::new(Time::from_nanos(s * 1_000_000_000), topics::ODOM, Message::Odometry(o))
+        };
+        let own_tf = |s: i64| tf_for(&odom(s)).unwrap();
+        let written = |records: &[Record]| {
+            let mut rec = McapRecorder::new(Cursor::new(Vec::new())).unwrap().derive_tf(true);
+            for r in records {
+                rec.write(r).unwrap();
+            }
+            let bytes = rec.finish().unwrap().into_inner();
+            read("x.mcap", &bytes, ReadOptions::default()).unwrap().records
+        };
+        let [scan, _] = <[Record; 2]>::try_from(sample()).unwrap();
+        // Without transforms of their own: each /odom is followed by its own, the last one too.
+        assert_eq!(
+            written(&[odom(1), scan.clone(), odom(2)]),
+            [odom(1), own_tf(1), scan.clone(), odom(2), own_tf(2)]
+        );
+        // A log recorded with them (a replay): written as it was, none derived twice.
+        let recorded = [odom(1), own_tf(1), scan.clone(), odom(2), own_tf(2), odom(3), own_tf(3)];
+        assert_eq!(written(&recorded), recorded);
+        // Other transforms (the laser's mount) do not stop the derivation.
+        let mount = Record::new(
+            Time::from_nanos(0),
+            topics::TF,
+            Message::Transform(Transform {
+                parent: BASE_FRAME.into(),
+                child: "laser".into(),
+                pose: Pose2::new(0.1, 0.0, 0.0),
+            }),
+        );
+        assert_eq!(written(&[mount.clone(), odom(1)]), [mount, odom(1), own_tf(1)]);
     }
 
     #[test]

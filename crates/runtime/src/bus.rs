@@ -11,14 +11,16 @@ use tokio::sync::broadcast;
 #[derive(Clone, Debug)]
 pub struct Bus {
     tx: broadcast::Sender<Arc<Record>>,
+    capacity: usize,
     published: Arc<AtomicU64>,
 }
 
 impl Bus {
     /// A bus that holds up to `capacity` records for its slowest subscriber.
     pub fn new(capacity: usize) -> Bus {
-        let (tx, _) = broadcast::channel(capacity.max(1));
-        Bus { tx, published: Arc::new(AtomicU64::new(0)) }
+        let capacity = capacity.max(1);
+        let (tx, _) = broadcast::channel(capacity);
+        Bus { tx, capacity, published: Arc::new(AtomicU64::new(0)) }
     }
 
     /// Publishes a record to every subscriber (none listening is fine).
@@ -30,6 +32,16 @@ impl Bus {
     /// Records published so far.
     pub fn published(&self) -> u64 {
         self.published.load(Ordering::Relaxed)
+    }
+
+    /// Records published that the slowest subscriber has not taken yet.
+    pub fn backlog(&self) -> usize {
+        self.tx.len()
+    }
+
+    /// The most records the bus holds for a subscriber before it misses the oldest.
+    pub fn capacity(&self) -> usize {
+        self.capacity
     }
 
     /// A new subscriber, receiving what is published from now on.
@@ -86,5 +98,6 @@ mod tests {
         assert_eq!(first.time.nanos(), 12, "the 12 oldest were overwritten");
         assert_eq!(slow.dropped(), 12);
         assert_eq!(bus.published(), 20);
+        assert_eq!(bus.backlog(), 7, "the slow one has 7 of the 8 held still to take");
     }
 }

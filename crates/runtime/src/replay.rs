@@ -6,7 +6,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use rfidbot_msgs::Record;
-use tokio::sync::watch;
+use tokio::sync::{mpsc, watch};
 
 use crate::bus::Bus;
 use crate::recorder::{RecorderStats, record};
@@ -25,18 +25,23 @@ pub struct ReplaySummary {
     pub recorder: Option<RecorderStats>,
 }
 
-/// Publishes `records` (in time order) on a bus, `speed` times as fast as they were recorded
-/// (0 or less: as fast as possible), with the status line and, if `record_to` is given, the
-/// recorder subscribed.
+/// Publishes the records that come on `records` (in time order: each is due at its time since
+/// the first's) on a bus, `speed` times as fast as they were recorded (0 or less: as fast as
+/// possible), with the status line and, if `record_to` is given, the recorder subscribed.
+///
+/// Records are taken as they come, so a log need not be in memory whole; the recorder starts
+/// with the first record (no record, no file). A subscriber that falls behind is waited for
+/// (the pace slips) rather than left to miss records.
 pub async fn replay(
-    records: Vec<Record>,
+    mut records: mpsc::Receiver<Record>,
     speed: f64,
     record_to: Option<&Path>,
     status_line: bool,
 ) -> Result<ReplaySummary, String> {
     let bus = Bus::new(65_536);
     let (stop_tx, stop) = watch::channel(false);
-    let recorder = record_to.map(|p| {
+    let first = records.recv().await;
+    let recorder = record_to.filter(|_| first.is_some()).map(|p| {
         let sub = bus.subscribe();
         let p = p.to_path_buf();
         let stop = stop.clone();
@@ -53,17 +58,23 @@ pub async fn replay(
         }
     });
     let start_wall = Instant::now();
-    let start_log = records.first().map(|r| r.time);
+    let start_log = first.as_ref().map(|r| r.time);
     let mut last_line = Instant::now();
     let mut summary = ReplaySummary::default();
-    for r in records {
+    let mut next = first;
+    while let Some(r) = next {
         if let Some(t0) = start_log
             && speed > 0.0
         {
             let due = start_wall + Duration::from_secs_f64((r.time.secs_since(t0) / speed).max(0.0));
             tokio::time::sleep_until(tokio::time::Instant::from_std(due)).await;
         }
-        summary.log_seconds = start_log.map_or(0.0, |t0| r.time.secs_since(t0));
+        summary.log_seconds = start_log.map_or(0.0, |t0| r.time.secs_since(t0).max(summary.log_seconds));
+        // Unlike a live run's devices, a replay can wait for a subscriber that falls behind
+        // (the recorder, as fast as possible) instead of making it miss records.
+        while bus.backlog() >= bus.capacity() / 2 {
+            tokio::time::sleep(Duration::from_millis(1)).await;
+        }
         bus.publish(r);
         summary.published += 1;
         if status_line && last_line.elapsed() >= Duration::from_secs(1) {
@@ -76,6 +87,7 @@ pub async fn replay(
         if summary.published % 1024 == 0 {
             tokio::task::yield_now().await;
         }
+        next = records.recv().await;
     }
     if status_line {
         eprintln!();

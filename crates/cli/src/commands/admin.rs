@@ -1,10 +1,12 @@
 use std::path::PathBuf;
+use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use rfidbot_logs::TimeOrder;
 use rfidbot_msgs::{Message, topics};
 
-use crate::input::{ReadArgs, read_log, read_log_each};
+use crate::input::{ReadArgs, read_log_each};
 
 /// Print robot.toml's settings: --example prints the commented defaults; with FILE, checks it.
 ///
@@ -55,6 +57,10 @@ impl UdevArgs {
 /// Publish a recorded log on the bus at its original pace, as a live run would, with the
 /// status line; -o records what was published (a re-recording).
 ///
+/// The log is read as it is replayed, never whole into memory. Records up to 5 s out of time
+/// order (channels recorded a little out of step, a clock stepping back) are published in
+/// time order; any later than that are published as they come, and counted.
+///
 /// Examples:
 ///   rfidbot replay run.mcap
 ///   rfidbot replay run.mcap --speed 10 -o copy.mcap
@@ -81,23 +87,53 @@ impl ReplayArgs {
         if !(self.speed >= 0.0 && self.speed.is_finite()) {
             bail!("--speed must be a number ≥ 0");
         }
-        let (log, _) = read_log(&self.log, &self.read, true)?;
-        let mut records = log.records;
-        records.sort_by_key(|r| r.time);
+        // The log streams in from a reader thread, put back in time order within a window
+        // (channels recorded a little out of step, a clock stepping back), never whole in memory.
+        let (tx, rx) = tokio::sync::mpsc::channel(1024);
+        let (path, read) = (self.log.clone(), self.read.clone());
+        let reader = std::thread::spawn(move || -> Result<u64> {
+            let mut order = TimeOrder::new(REORDER_WINDOW, REORDER_MAX_HELD);
+            let mut send = |r| {
+                // A replay that has ended takes no more; the rest of the log is passed over.
+                let _ = tx.blocking_send(r);
+            };
+            read_log_each(&path, &read, true, None, |r| order.push(r, &mut send))?;
+            order.finish(&mut send);
+            Ok(order.late())
+        });
         let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
-        let s = rt
-            .block_on(rfidbot_runtime::replay(records, self.speed, self.output.as_deref(), !self.quiet))
-            .map_err(anyhow::Error::msg)?;
+        let replayed =
+            rt.block_on(rfidbot_runtime::replay(rx, self.speed, self.output.as_deref(), !self.quiet));
+        let late = reader.join().map_err(|_| anyhow::anyhow!("the log reader panicked"))??;
+        let s = replayed.map_err(anyhow::Error::msg)?;
+        if late > 0 {
+            eprintln!(
+                "warning: {late} records came more than {} s after a later one and were published late, out of time order",
+                REORDER_WINDOW.as_secs()
+            );
+        }
         println!(
             "replayed {} records ({:.1} s of log) in {:.1} s",
             s.published, s.log_seconds, s.wall_seconds
         );
-        if let (Some(r), Some(o)) = (s.recorder, &self.output) {
-            println!("wrote {} records to {}", r.records, o.display());
+        match (s.recorder, &self.output) {
+            (Some(r), Some(o)) => {
+                println!("wrote {} records to {}", r.records, o.display());
+                if r.dropped > 0 {
+                    eprintln!("warning: the recorder fell behind and missed {} records", r.dropped);
+                }
+            }
+            (None, Some(o)) => eprintln!("warning: nothing to record; {} was not written", o.display()),
+            _ => {}
         }
         Ok(())
     }
 }
+
+/// How far back in time a log's records may step and still be replayed in time order.
+const REORDER_WINDOW: Duration = Duration::from_secs(5);
+/// The most records held back to put them in order (a log of bursts does not fill memory).
+const REORDER_MAX_HELD: usize = 200_000;
 
 /// Write a log's camera frames out as numbered JPEG files with a timestamp index (the 2009
 /// log2jpeg).
