@@ -162,6 +162,72 @@ fn replay_rerecords_a_log_as_it_was_and_puts_a_clock_stepping_back_in_order() {
 }
 
 #[test]
+fn convert_merges_logs_in_time_order_as_they_stream_and_leaves_nothing_on_failure() {
+    use rfidbot_msgs::{CameraFrame, Message, Odometry, Pose2, Record, Time, topics};
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).display().to_string();
+    let at = |ms: i64| Time::from_nanos(1_000_000_000_000 + ms * 1_000_000);
+    let odom = |ms: i64| {
+        let o = Odometry {
+            pose: Pose2::new(ms as f64 / 1e3, 0.0, 0.0),
+            vx: 0.0,
+            vy: 0.0,
+            omega: 0.0,
+            stall: false,
+        };
+        Record::new(at(ms), topics::ODOM, Message::Odometry(o))
+    };
+    let frame = |ms: i64| {
+        let f = CameraFrame { format: "jpeg".into(), data: vec![0xFF, 0xD8, 0xFF, 0xD9] };
+        Record::new(at(ms), topics::CAMERA, Message::CameraFrame(f))
+    };
+    let options = rfidbot_logs::WriteOptions::default();
+    let write = |name: &str, records: &[Record]| {
+        rfidbot_logs::write_file(Path::new(&path(name)), records, rfidbot_logs::Format::Mcap, &options)
+            .unwrap();
+    };
+    // One log's clock steps back by 0.7 s; the other's frames fall between its records.
+    write("a.mcap", &[odom(0), odom(1000), odom(300), odom(2000)]);
+    write("b.mcap", &[frame(300), frame(1500), frame(2500)]);
+    ok(&["convert", &path("a.mcap"), &path("b.mcap"), &path("ab.mcap"), "--no-tf"]);
+    let merged = read_mcap(Path::new(&path("ab.mcap"))).records;
+    let order: Vec<(i64, &str)> =
+        merged.iter().map(|r| ((r.time.nanos() / 1_000_000) % 1_000_000, r.topic.as_str())).collect();
+    assert_eq!(
+        order,
+        [
+            (0, topics::ODOM),
+            (300, topics::ODOM),
+            (300, topics::CAMERA),
+            (1000, topics::ODOM),
+            (1500, topics::CAMERA),
+            (2000, topics::ODOM),
+            (2500, topics::CAMERA)
+        ],
+        "a stable sort of a's records then b's"
+    );
+    // A text log holds no frames: they are counted and said, the rest written.
+    let (said, warned) = ok(&["convert", &path("ab.mcap"), &path("ab.clf")]);
+    assert!(said.contains("wrote 4 records"), "{said}");
+    assert!(
+        warned.contains("3 records on /camera/image/compressed cannot be written to a carmen log"),
+        "{warned}"
+    );
+    let failed = rfidbot(&["convert", &path("b.mcap"), &path("b.clf")]);
+    assert_eq!(failed.status.code(), Some(1));
+    assert!(text(&failed.stderr).contains("can hold none of the 3 records"), "{}", text(&failed.stderr));
+    // An input that cannot be read: no output, not even a partial one beside it.
+    let failed = rfidbot(&["convert", &path("a.mcap"), &path("missing.mcap"), &path("out.mcap")]);
+    assert_eq!(failed.status.code(), Some(1));
+    let left: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(!left.iter().any(|n| n.contains("out.mcap")), "{left:?}");
+    assert!(!Path::new(&path("b.clf")).exists());
+}
+
+#[test]
 fn tags_lists_the_report_log_in_first_seen_order() {
     let (out, _) = ok(&["tags", "--json", &repo("fixtures/report/rfidtags.log")]);
     let rows: serde_json::Value = serde_json::from_str(&out).unwrap();

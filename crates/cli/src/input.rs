@@ -1,10 +1,12 @@
 //! Reading the logs named on the command line, with the warnings a user should see.
 
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use rfidbot_logs::{Format, Log, ReadOptions, ReadReport, read_file, read_file_each};
+use rfidbot_logs::{Format, Log, ReadOptions, ReadReport, TimeOrder, read_file, read_file_each};
+use rfidbot_msgs::Record;
 
 /// Options shared by every command that reads logs.
 #[derive(Args, Debug, Clone)]
@@ -26,30 +28,18 @@ pub fn parse_format(name: &str) -> Result<Format, String> {
     })
 }
 
-/// Reads one log, printing to stderr what was skipped (with `say_skipped`), bad or cut short.
-pub fn read_log(path: &Path, args: &ReadArgs, say_skipped: bool) -> Result<(Log, Format)> {
-    read(path, args, say_skipped, None)
-}
-
-/// [`read_log`], only the records on `topics` (the others are passed over unread and unsaid).
+/// Reads one log, only the records on `topics` (the others are passed over unread and
+/// unsaid), printing to stderr what was skipped, bad or cut short.
 pub fn read_topics(path: &Path, args: &ReadArgs, topics: &'static [&'static str]) -> Result<(Log, Format)> {
-    read(path, args, true, Some(topics))
-}
-
-fn read(
-    path: &Path,
-    args: &ReadArgs,
-    say_skipped: bool,
-    topics: Option<&'static [&'static str]>,
-) -> Result<(Log, Format)> {
-    let (log, format) =
-        read_file(path, args.from, ReadOptions { lenient: args.lenient, topics }).context("cannot read")?;
-    say(path, &log.report, say_skipped);
+    let options = ReadOptions { lenient: args.lenient, topics: Some(topics) };
+    let (log, format) = read_file(path, args.from, options).context("cannot read")?;
+    say(path, &log.report, true);
     Ok((log, format))
 }
 
-/// [`read_log`] (only `topics`, if given), each record handed to `each` as it is read
-/// instead of kept (an MCAP log is never in memory whole).
+/// Reads one log (only `topics`, if given), each record handed to `each` as it is read instead
+/// of kept (an MCAP log is never in memory whole), printing to stderr what was skipped (with
+/// `say_skipped`), bad or cut short.
 pub fn read_log_each(
     path: &Path,
     args: &ReadArgs,
@@ -77,20 +67,71 @@ fn say(path: &Path, r: &ReadReport, say_skipped: bool) {
     }
 }
 
-/// Reads several logs and merges their records in time order (stable: records with equal times
-/// keep their file's order, and earlier files come first).
-pub fn read_merged(paths: &[PathBuf], args: &ReadArgs) -> Result<Vec<rfidbot_msgs::Record>> {
-    let mut records = Vec::new();
-    for path in paths {
-        let (log, format) = read_log(path, args, true)?;
-        eprintln!("read {} records from {} ({format})", log.records.len(), path.display());
-        records.extend(log.records);
+/// Reads several logs and hands on their records merged in time order, as they are read: each
+/// log is put in time order within a window ([`TimeOrder`]), then the logs are merged, records
+/// of equal time from earlier logs first; what a stable sort of all the logs' records gives,
+/// without holding them. One log is handed on as it is, in its own order.
+pub fn read_merged_each(paths: &[PathBuf], args: &ReadArgs, mut each: impl FnMut(Record)) -> Result<()> {
+    let said = |n: usize, path: &Path, format: Format| {
+        eprintln!("read {n} records from {} ({format})", path.display());
+    };
+    if let [path] = paths {
+        let mut n = 0;
+        let (_, format) = read_log_each(path, args, true, None, |r| {
+            n += 1;
+            each(r);
+        })?;
+        said(n, path, format);
+        return Ok(());
     }
-    if paths.len() > 1 {
-        records.sort_by_key(|r| r.time);
-    }
-    Ok(records)
+    std::thread::scope(|scope| {
+        let mut streams = Vec::new();
+        for path in paths {
+            let (tx, rx) = std::sync::mpsc::sync_channel::<Record>(256);
+            let reader = scope.spawn(move || -> Result<(usize, Format, u64)> {
+                let mut order = TimeOrder::new(MERGE_WINDOW, MERGE_MAX_HELD);
+                let mut send = |r| {
+                    let _ = tx.send(r);
+                };
+                let mut n = 0;
+                let (_, format) = read_log_each(path, args, true, None, |r| {
+                    n += 1;
+                    order.push(r, &mut send);
+                })?;
+                order.finish(&mut send);
+                Ok((n, format, order.late()))
+            });
+            streams.push((rx, reader));
+        }
+        let mut heads: Vec<Option<Record>> = streams.iter().map(|(rx, _)| rx.recv().ok()).collect();
+        while let Some((_, i)) =
+            heads.iter().enumerate().filter_map(|(i, h)| h.as_ref().map(|r| (r.time, i))).min()
+        {
+            let next = streams[i].0.recv().ok();
+            if let Some(r) = std::mem::replace(&mut heads[i], next) {
+                each(r);
+            }
+        }
+        for ((_, reader), path) in streams.into_iter().zip(paths) {
+            let (n, format, late) =
+                reader.join().map_err(|_| anyhow::anyhow!("the reader of {} panicked", path.display()))??;
+            said(n, path, format);
+            if late > 0 {
+                eprintln!(
+                    "warning: {}: {late} records came more than {} s after a later one and were merged out of time order",
+                    path.display(),
+                    MERGE_WINDOW.as_secs()
+                );
+            }
+        }
+        Ok(())
+    })
 }
+
+/// How far back in time a log's records may step and still be merged in time order.
+const MERGE_WINDOW: Duration = Duration::from_secs(60);
+/// The most records of one log held back to put them in order.
+const MERGE_MAX_HELD: usize = 200_000;
 
 /// The poses a log holds on `topic`, with their times.
 pub fn poses_on(

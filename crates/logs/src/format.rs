@@ -231,10 +231,7 @@ pub fn write_file(
     } else {
         bytes
     };
-    let tmp = path.with_file_name(format!(
-        ".{}.partial",
-        path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
-    ));
+    let tmp = partial(path);
     std::fs::write(&tmp, &bytes).and_then(|_| std::fs::rename(&tmp, path)).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
         format!("{}: {e}", path.display())
@@ -242,9 +239,106 @@ pub fn write_file(
     Ok(report)
 }
 
+/// The temporary file a file is written as, beside it, until it is whole.
+fn partial(path: &Path) -> std::path::PathBuf {
+    path.with_file_name(format!(
+        ".{}.partial",
+        path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+    ))
+}
+
+/// An MCAP file written record by record as they come (a log too large to hold), via a
+/// temporary file beside it: [`McapFile::finish`] puts it in place; dropped unfinished (an
+/// error on the way), it leaves nothing.
+pub struct McapFile {
+    path: std::path::PathBuf,
+    tmp: std::path::PathBuf,
+    recorder: Option<mcap_log::McapRecorder<std::io::BufWriter<std::fs::File>>>,
+    report: WriteReport,
+}
+
+impl McapFile {
+    /// Starts writing `path`; with `options.derive_tf`, `/odom` records get their `/tf` until
+    /// the records bring their own ([`mcap_log::McapRecorder::derive_tf`]).
+    pub fn create(path: &Path, options: &WriteOptions) -> Result<Self, String> {
+        let tmp = partial(path);
+        let file = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", path.display()))?;
+        let recorder = mcap_log::McapRecorder::new(std::io::BufWriter::with_capacity(1 << 16, file))
+            .map_err(|e| format!("{}: {e}", path.display()))?
+            .derive_tf(options.derive_tf);
+        Ok(McapFile { path: path.to_owned(), tmp, recorder: Some(recorder), report: WriteReport::default() })
+    }
+
+    /// Writes one record.
+    pub fn write(&mut self, record: &Record) -> Result<(), String> {
+        let recorder = self.recorder.as_mut().expect("only finish takes the recorder, and self with it");
+        recorder.write(record).map_err(|e| {
+            format!("{}: record at {} s on {}: {e}", self.path.display(), record.time, record.topic)
+        })?;
+        self.report.written += 1;
+        Ok(())
+    }
+
+    /// Finishes the file and puts it in place.
+    pub fn finish(mut self) -> Result<WriteReport, String> {
+        let recorder = self.recorder.take().expect("only finish takes the recorder");
+        let done = (|| -> Result<(), String> {
+            let writer = recorder.finish().map_err(|e| e.to_string())?;
+            let file = writer.into_inner().map_err(|e| e.error().to_string())?;
+            file.sync_all().and_then(|_| std::fs::rename(&self.tmp, &self.path)).map_err(|e| e.to_string())
+        })();
+        if let Err(e) = done {
+            let _ = std::fs::remove_file(&self.tmp);
+            return Err(format!("{}: {e}", self.path.display()));
+        }
+        Ok(std::mem::take(&mut self.report))
+    }
+}
+
+impl Drop for McapFile {
+    fn drop(&mut self) {
+        if self.recorder.is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_mcap_file_is_in_place_only_once_finished() {
+        use rfidbot_msgs::{Message, Pose2, PoseStamped, Time};
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.mcap");
+        let pose = |n: i64| {
+            let p = PoseStamped { frame_id: "map".into(), pose: Pose2::new(n as f64, 0.0, 0.0) };
+            Record::new(Time::from_nanos(n), "/pose", Message::Pose(p))
+        };
+        let names = || -> Vec<String> {
+            std::fs::read_dir(dir.path())
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into())
+                .collect()
+        };
+        let mut file = McapFile::create(&path, &WriteOptions::default()).unwrap();
+        file.write(&pose(1)).unwrap();
+        file.write(&pose(2)).unwrap();
+        assert_eq!(names(), [".run.mcap.partial"]);
+        assert_eq!(file.finish().unwrap().written, 2);
+        assert_eq!(names(), ["run.mcap"]);
+        let (log, _) = read_file(&path, None, ReadOptions::default()).unwrap();
+        assert_eq!(log.records, [pose(1), pose(2)]);
+        // Dropped unfinished (an error on the way): the file before it stays, nothing beside it.
+        let mut file = McapFile::create(&path, &WriteOptions::default()).unwrap();
+        file.write(&pose(3)).unwrap();
+        drop(file);
+        assert_eq!(names(), ["run.mcap"]);
+        assert_eq!(read_file(&path, None, ReadOptions::default()).unwrap().0.records.len(), 2);
+        let bad = McapFile::create(&dir.path().join("no-such-dir/x.mcap"), &WriteOptions::default());
+        assert!(bad.err().unwrap().contains("no-such-dir"));
+    }
 
     #[test]
     fn tells_formats_apart() {

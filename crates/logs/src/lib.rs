@@ -8,8 +8,10 @@
 //! | [`Format::Mcap`] | ✓ | ✓ | MCAP with Foxglove JSON schemas: every topic |
 //! | [`Format::Tum`] | ✓ | ✓ | TUM trajectories (`timestamp x y z qx qy qz qw`) |
 //!
-//! Every reader works on bytes already in memory (no I/O), returns an error naming the source,
-//! the line (or message) and what was expected, and never panics. With
+//! Every reader is pure (bytes in memory, or a stream for MCAP: [`read_file_each`] and
+//! [`McapFile`] are the file edges, so a run's camera frames never need to fit in memory),
+//! returns an error naming the source, the line (or message) and what was expected, and never
+//! panics. With
 //! [`ReadOptions::lenient`] bad lines are skipped and counted instead. A file cut short (a
 //! line cut mid-way, a gzip stream or an MCAP file without its end) reads up to the damage,
 //! which [`ReadReport::damage`] describes.
@@ -27,7 +29,7 @@ mod time_order;
 mod tum;
 
 pub use error::ReadError;
-pub use format::{Format, read_bytes, read_file, read_file_each, write_bytes, write_file};
+pub use format::{Format, McapFile, read_bytes, read_file, read_file_each, write_bytes, write_file};
 pub use log::{Log, ReadOptions, ReadReport, WriteOptions, WriteReport, laser_mount};
 pub use mcap_log::{McapRecorder, RecordError, schemas};
 pub use time_order::TimeOrder;

@@ -2,15 +2,18 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Args;
-use rfidbot_logs::{Format, WriteOptions, write_file};
+use rfidbot_logs::{Format, McapFile, WriteOptions, write_file};
+use rfidbot_msgs::Message;
 
-use crate::input::{ReadArgs, parse_format, read_merged};
+use crate::input::{ReadArgs, parse_format, read_merged_each};
 
 /// Convert logs from one format to another, merging several inputs in time order.
 ///
 /// The output format comes from OUT's extension (.mcap, .tum, .clf, .player, .rfid; .gz
 /// compresses text) or --to. Records a format cannot hold (RFID reads in a Player log, say)
-/// are counted and reported, never silently dropped.
+/// are counted and reported, never silently dropped. An MCAP output is written as the inputs
+/// are read (a run's camera frames need not fit in memory); several inputs are merged as they
+/// stream, each put back in time order where its clock steps back by up to a minute.
 ///
 /// Examples:
 ///   rfidbot convert rawdata.log rfidtags.log run.mcap     # Player + RFID log into one MCAP
@@ -48,14 +51,51 @@ impl ConvertArgs {
                 bail!("{} is both an input and the output", out.display());
             }
         }
-        let records = read_merged(inputs, &self.read)?;
         let options = WriteOptions { derive_tf: !self.no_tf, pose_topic: self.pose_topic.clone() };
+        if format == Format::Mcap {
+            // Written as the inputs are read: a run's camera frames need not fit in memory.
+            let mut file = McapFile::create(out, &options).map_err(anyhow::Error::msg)?;
+            let mut failed = None;
+            read_merged_each(inputs, &self.read, |r| {
+                if failed.is_none() {
+                    failed = file.write(&r).err();
+                }
+            })?;
+            if let Some(e) = failed {
+                bail!(e);
+            }
+            let report = file.finish().map_err(anyhow::Error::msg)?;
+            println!("wrote {} records to {} ({format})", report.written, out.display());
+            return Ok(());
+        }
+        // A text log holds no camera frames: they are counted as they pass, not kept.
+        let mut records = Vec::new();
+        let mut frames = 0usize;
+        let mut frame_topic = None;
+        read_merged_each(inputs, &self.read, |r| {
+            if matches!(r.message, Message::CameraFrame(_)) {
+                frames += 1;
+                frame_topic.get_or_insert(r.topic);
+            } else {
+                records.push(r);
+            }
+        })?;
         if let Some(topic) = &options.pose_topic
             && !records.iter().any(|r| &r.topic == topic)
         {
             bail!("no records on {topic} to make a trajectory from");
         }
-        let report = write_file(out, &records, format, &options).map_err(anyhow::Error::msg)?;
+        if records.is_empty()
+            && let Some(topic) = &frame_topic
+        {
+            bail!(
+                "a {format} log can hold none of the {frames} records (topics {topic}); nothing was written"
+            );
+        }
+        let mut report = write_file(out, &records, format, &options).map_err(anyhow::Error::msg)?;
+        if let Some(topic) = frame_topic {
+            *report.unrepresentable.entry(topic).or_default() += frames;
+        }
         if format == Format::Tum {
             let topic = options
                 .pose_topic
