@@ -154,6 +154,31 @@ fn replay_rerecords_a_log_as_it_was_and_puts_a_clock_stepping_back_in_order() {
     let (_, warned) = ok(&["replay", &far, "--speed", "0", "-q"]);
     assert!(warned.contains("1 records came more than 5 s after a later one"), "{warned}");
 
+    // Ctrl-C stops a replay at its pace: the copy is finished (its summary written, nothing
+    // damaged) with what was published, and the exit code says it was interrupted.
+    let cut = path("cut.mcap");
+    let child = Command::new(env!("CARGO_BIN_EXE_rfidbot"))
+        .args(["replay", &run, "-q", "-o", &cut])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while !Path::new(&cut).exists() {
+        assert!(started.elapsed().as_secs() < 10, "the replay never started recording");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(130), "{}", text(&out.stdout));
+    assert!(text(&out.stdout).contains("stopped after"), "{}", text(&out.stdout));
+    let (kept, _) =
+        rfidbot_logs::read_file(Path::new(&cut), None, rfidbot_logs::ReadOptions::default()).unwrap();
+    assert!(kept.report.damage.is_none(), "{:?}", kept.report.damage);
+    assert!(!kept.records.is_empty() && kept.records.len() < original.records.len() / 10);
+    assert_eq!(kept.records[..], sorted[..kept.records.len()]);
+
     // A log that cannot be read fails, and writes nothing.
     let none = path("none.mcap");
     let failed = rfidbot(&["replay", &path("missing.mcap"), "-q", "-o", &none]);

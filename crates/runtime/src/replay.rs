@@ -23,6 +23,8 @@ pub struct ReplaySummary {
     pub wall_seconds: f64,
     /// The recorder's counts, when recording.
     pub recorder: Option<RecorderStats>,
+    /// Whether `shutdown` stopped it before the log's end.
+    pub stopped: bool,
 }
 
 /// Publishes the records that come on `records` (in time order: each is due at its time since
@@ -31,13 +33,16 @@ pub struct ReplaySummary {
 ///
 /// Records are taken as they come, so a log need not be in memory whole; the recorder starts
 /// with the first record (no record, no file). A subscriber that falls behind is waited for
-/// (the pace slips) rather than left to miss records.
+/// (the pace slips) rather than left to miss records. When `shutdown` completes (Ctrl-C), it
+/// stops publishing and the recording is finished with what was published.
 pub async fn replay(
     mut records: mpsc::Receiver<Record>,
     speed: f64,
     record_to: Option<&Path>,
     status_line: bool,
+    shutdown: impl std::future::Future<Output = ()>,
 ) -> Result<ReplaySummary, String> {
+    tokio::pin!(shutdown);
     let bus = Bus::new(65_536);
     let (stop_tx, stop) = watch::channel(false);
     let first = records.recv().await;
@@ -67,7 +72,13 @@ pub async fn replay(
             && speed > 0.0
         {
             let due = start_wall + Duration::from_secs_f64((r.time.secs_since(t0) / speed).max(0.0));
-            tokio::time::sleep_until(tokio::time::Instant::from_std(due)).await;
+            tokio::select! {
+                _ = &mut shutdown => {
+                    summary.stopped = true;
+                    break;
+                }
+                _ = tokio::time::sleep_until(tokio::time::Instant::from_std(due)) => {}
+            }
         }
         summary.log_seconds = start_log.map_or(0.0, |t0| r.time.secs_since(t0).max(summary.log_seconds));
         // Unlike a live run's devices, a replay can wait for a subscriber that falls behind
@@ -87,7 +98,13 @@ pub async fn replay(
         if summary.published % 1024 == 0 {
             tokio::task::yield_now().await;
         }
-        next = records.recv().await;
+        next = tokio::select! {
+            _ = &mut shutdown => {
+                summary.stopped = true;
+                break;
+            }
+            r = records.recv() => r,
+        };
     }
     if status_line {
         eprintln!();

@@ -59,7 +59,8 @@ impl UdevArgs {
 ///
 /// The log is read as it is replayed, never whole into memory. Records up to 5 s out of time
 /// order (channels recorded a little out of step, a clock stepping back) are published in
-/// time order; any later than that are published as they come, and counted.
+/// time order; any later than that are published as they come, and counted. Ctrl-C (or
+/// SIGTERM) stops it, the recording finished with what was published; the exit code is then 130.
 ///
 /// Examples:
 ///   rfidbot replay run.mcap
@@ -102,10 +103,31 @@ impl ReplayArgs {
             Ok(order.late())
         });
         let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
-        let replayed =
-            rt.block_on(rfidbot_runtime::replay(rx, self.speed, self.output.as_deref(), !self.quiet));
-        let late = reader.join().map_err(|_| anyhow::anyhow!("the log reader panicked"))??;
+        let replayed = rt.block_on(async {
+            let shutdown = async {
+                match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                    Ok(mut term) => tokio::select! {
+                        _ = tokio::signal::ctrl_c() => {}
+                        _ = term.recv() => {}
+                    },
+                    Err(_) => std::future::pending().await,
+                }
+            };
+            rfidbot_runtime::replay(rx, self.speed, self.output.as_deref(), !self.quiet, shutdown).await
+        });
         let s = replayed.map_err(anyhow::Error::msg)?;
+        if s.stopped {
+            // The reader may be waiting to hand on the next record: it ends with the process.
+            println!(
+                "stopped after {} records ({:.1} s of log) in {:.1} s",
+                s.published, s.log_seconds, s.wall_seconds
+            );
+            if let (Some(r), Some(o)) = (&s.recorder, &self.output) {
+                println!("wrote {} records to {}", r.records, o.display());
+            }
+            std::process::exit(INTERRUPTED);
+        }
+        let late = reader.join().map_err(|_| anyhow::anyhow!("the log reader panicked"))??;
         if late > 0 {
             eprintln!(
                 "warning: {late} records came more than {} s after a later one and were published late, out of time order",
@@ -129,6 +151,9 @@ impl ReplayArgs {
         Ok(())
     }
 }
+
+/// The exit code of a replay stopped by Ctrl-C or SIGTERM (128 + SIGINT, as shells give).
+const INTERRUPTED: i32 = 130;
 
 /// How far back in time a log's records may step and still be replayed in time order.
 const REORDER_WINDOW: Duration = Duration::from_secs(5);
