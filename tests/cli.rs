@@ -98,9 +98,17 @@ fn frames_writes_a_runs_camera_frames_and_their_index() {
     assert!(text(&failed.stderr).contains("has no camera frames"), "{}", text(&failed.stderr));
 }
 
+/// An odometry record `ms` milliseconds after 1 000 000 s, its x the same in metres / 1000.
+fn odom_at(ms: i64) -> rfidbot_msgs::Record {
+    use rfidbot_msgs::{Message, Odometry, Pose2, Record, Time, topics};
+    let o =
+        Odometry { pose: Pose2::new(ms as f64 / 1e3, 0.0, 0.0), vx: 0.0, vy: 0.0, omega: 0.0, stall: false };
+    Record::new(Time::from_nanos(1_000_000_000_000 + ms * 1_000_000), topics::ODOM, Message::Odometry(o))
+}
+
 #[test]
 fn replay_rerecords_a_log_as_it_was_and_puts_a_clock_stepping_back_in_order() {
-    use rfidbot_msgs::{Message, Odometry, Pose2, Record, Time, topics};
+    use rfidbot_msgs::{Record, topics};
     let dir = tempfile::tempdir().unwrap();
     let path = |name: &str| dir.path().join(name).display().to_string();
     // A simulated run, as fast as possible: every record comes back, none doubled (the log
@@ -118,20 +126,7 @@ fn replay_rerecords_a_log_as_it_was_and_puts_a_clock_stepping_back_in_order() {
 
     // A clock that steps back by 0.8 s (as the Intel logs' laser clock does): published in
     // time order; a step back beyond the window comes late, and is said.
-    let odom = |ms: i64| {
-        let o = Odometry {
-            pose: Pose2::new(ms as f64 / 1e3, 0.0, 0.0),
-            vx: 0.0,
-            vy: 0.0,
-            omega: 0.0,
-            stall: false,
-        };
-        Record::new(
-            Time::from_nanos(1_000_000_000 * 1000 + ms * 1_000_000),
-            topics::ODOM,
-            Message::Odometry(o),
-        )
-    };
+    let odom = odom_at;
     let stepping = path("stepping.mcap");
     let times = [0, 500, 1000, 200, 1500, 9000, 2000];
     let records: Vec<Record> = times.iter().map(|&t| odom(t)).collect();
@@ -188,20 +183,11 @@ fn replay_rerecords_a_log_as_it_was_and_puts_a_clock_stepping_back_in_order() {
 
 #[test]
 fn convert_merges_logs_in_time_order_as_they_stream_and_leaves_nothing_on_failure() {
-    use rfidbot_msgs::{CameraFrame, Message, Odometry, Pose2, Record, Time, topics};
+    use rfidbot_msgs::{CameraFrame, Message, Record, Time, topics};
     let dir = tempfile::tempdir().unwrap();
     let path = |name: &str| dir.path().join(name).display().to_string();
     let at = |ms: i64| Time::from_nanos(1_000_000_000_000 + ms * 1_000_000);
-    let odom = |ms: i64| {
-        let o = Odometry {
-            pose: Pose2::new(ms as f64 / 1e3, 0.0, 0.0),
-            vx: 0.0,
-            vy: 0.0,
-            omega: 0.0,
-            stall: false,
-        };
-        Record::new(at(ms), topics::ODOM, Message::Odometry(o))
-    };
+    let odom = odom_at;
     let frame = |ms: i64| {
         let f = CameraFrame { format: "jpeg".into(), data: vec![0xFF, 0xD8, 0xFF, 0xD9] };
         Record::new(at(ms), topics::CAMERA, Message::CameraFrame(f))
