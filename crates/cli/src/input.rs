@@ -88,18 +88,20 @@ pub fn read_merged_each(paths: &[PathBuf], args: &ReadArgs, mut each: impl FnMut
         let mut streams = Vec::new();
         for path in paths {
             let (tx, rx) = std::sync::mpsc::sync_channel::<Record>(256);
-            let reader = scope.spawn(move || -> Result<(usize, Format, u64)> {
+            let reader = scope.spawn(move || -> Result<(usize, ReadReport, Format, u64)> {
                 let mut order = TimeOrder::new(MERGE_WINDOW, MERGE_MAX_HELD);
                 let mut send = |r| {
                     let _ = tx.send(r);
                 };
                 let mut n = 0;
-                let (_, format) = read_log_each(path, args, true, None, |r| {
+                let options = ReadOptions { lenient: args.lenient, topics: None };
+                let (report, format) = read_file_each(path, args.from, options, |r| {
                     n += 1;
                     order.push(r, &mut send);
-                })?;
+                })
+                .context("cannot read")?;
                 order.finish(&mut send);
-                Ok((n, format, order.late()))
+                Ok((n, report, format, order.late()))
             });
             streams.push((rx, reader));
         }
@@ -113,8 +115,10 @@ pub fn read_merged_each(paths: &[PathBuf], args: &ReadArgs, mut each: impl FnMut
             }
         }
         for ((_, reader), path) in streams.into_iter().zip(paths) {
-            let (n, format, late) =
+            // What each log's reading says, said log by log in their order.
+            let (n, report, format, late) =
                 reader.join().map_err(|_| anyhow::anyhow!("the reader of {} panicked", path.display()))??;
+            say(path, &report, true);
             said(n, path, format);
             if late > 0 {
                 eprintln!(

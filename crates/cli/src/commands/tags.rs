@@ -5,7 +5,7 @@ use clap::Args;
 use rfidbot_logs::summary;
 use rfidbot_msgs::{Message, Time};
 
-use crate::input::{ReadArgs, read_log_each};
+use crate::input::{ReadArgs, read_merged_each};
 
 /// List every unique RFID tag in the order first seen (the report's QuickRFIDView).
 ///
@@ -31,29 +31,15 @@ pub struct TagsArgs {
 impl TagsArgs {
     pub fn run(self) -> Result<()> {
         // Only the read cycles are kept (a run's camera frames are gigabytes), in the order
-        // the logs merged by time would give them; times are from the first record of any
-        // topic (the earliest, with several logs).
+        // the logs merged by time give them; times are from the first record of any topic.
         let mut cycles = Vec::new();
         let mut start: Option<Time> = None;
-        let several = self.logs.len() > 1;
-        for path in &self.logs {
-            let mut n = 0usize;
-            let (_, format) = read_log_each(path, &self.read, true, None, |r| {
-                n += 1;
-                start = Some(match start {
-                    Some(s) if several => s.min(r.time),
-                    Some(s) => s,
-                    None => r.time,
-                });
-                if matches!(r.message, Message::TagReads(_)) {
-                    cycles.push(r);
-                }
-            })?;
-            eprintln!("read {n} records from {} ({format})", path.display());
-        }
-        if several {
-            cycles.sort_by_key(|r| r.time);
-        }
+        read_merged_each(&self.logs, &self.read, |r| {
+            start.get_or_insert(r.time);
+            if matches!(r.message, Message::TagReads(_)) {
+                cycles.push(r);
+            }
+        })?;
         let tags = summary::tags(&cycles);
         if self.json {
             let rows: Vec<_> = tags
