@@ -179,9 +179,20 @@ fn serve(config: MockConfig, mut io: Io, stop: Arc<AtomicBool>) {
         let now_ms = started.elapsed().as_millis() as u32;
         let n = io.read(&mut buf);
         if n > 0 {
+            let was_measuring = scanner.is_measuring();
             let out = scanner.receive(&buf[..n], now_ms, &mut read);
             if !out.is_empty() {
                 io.write(&out);
+            }
+            if !was_measuring && scanner.is_measuring() {
+                // A real scanner sends a stream's first scan once it has measured a whole turn
+                // after the command, never in the same breath as the echo (a client reading up
+                // to a blank line would take both for one message and lose the scan): the
+                // first scan is the first on the schedule a period or more from now.
+                let soonest = Instant::now() + period;
+                while next_scan < soonest {
+                    next_scan += period;
+                }
             }
         }
         if Instant::now() >= next_scan {
