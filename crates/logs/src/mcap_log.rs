@@ -658,9 +658,9 @@ impl<W: Write + Seek> McapRecorder<W> {
         Ok(())
     }
 
-    /// Ends the current chunk and flushes it to the file.
+    /// Ends the current chunk and flushes it to the file (all but the transform derived from
+    /// the last `/odom`, which waits to see whether the records bring their own).
     pub fn flush(&mut self) -> Result<(), RecordError> {
-        self.write_derived()?;
         self.writer.flush()?;
         Ok(())
     }
@@ -853,6 +853,8 @@ mod tests {
             let mut rec = McapRecorder::new(Cursor::new(Vec::new())).unwrap().derive_tf(true);
             for r in records {
                 rec.write(r).unwrap();
+                // A recorder flushes once a second, between any two records.
+                rec.flush().unwrap();
             }
             let bytes = rec.finish().unwrap().into_inner();
             read("x.mcap", &bytes, ReadOptions::default()).unwrap().records

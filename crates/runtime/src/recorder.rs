@@ -139,6 +139,9 @@ mod tests {
         let bytes = std::fs::read(&path).unwrap();
         task.abort();
         let log = rfidbot_logs::read_bytes("killed", &bytes, Format::Mcap, ReadOptions::default()).unwrap();
-        assert_eq!(log.records.len(), 100);
+        // Every odometry record and the /tf of all but the last (which waits for the next
+        // record, in case that is the log's own /tf).
+        assert_eq!(log.records.len(), 99);
+        assert_eq!(log.records.iter().filter(|r| r.topic == topics::ODOM).count(), 50);
     }
 }
