@@ -35,6 +35,7 @@ mod local_field;
 pub mod mapper;
 pub mod matcher;
 pub mod occupancy;
+pub mod odometry_noise;
 pub mod quantize;
 pub mod raster;
 pub mod uncertainty;

@@ -8,6 +8,7 @@ use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::{Bounds, LikelihoodField, Segment};
 use crate::local_field::LocalField;
 use crate::matcher::{Match, Window, correlative, hessian, refine, weak_prior};
+use crate::odometry_noise::OdometryNoise;
 use crate::uncertainty::{Adjacency, Drift, Uncertainty};
 
 /// Options, with defaults that suit 2-D laser logs of buildings.
@@ -40,6 +41,10 @@ pub struct MapperOptions {
     /// Learn the odometry's scale, turn scale and turn per metre where the scans measure the
     /// motion ([`crate::calibration`]), and predict with the corrected odometry.
     pub calibrate_odometry: bool,
+    /// Refine each match against the odometry as surely as it has proved to predict where the
+    /// scans measured the motion ([`crate::odometry_noise`]), not as the fixed noise model says
+    /// (off by default: see docs/BENCHMARKS.md).
+    pub learn_odometry_noise: bool,
     /// A local match scoring under this (0–1) is searched again over a wider window and
     /// [`recovery_turn`](Self::recovery_turn) either side; when that scores far better, and
     /// at least this, the odometry's heading for the interval is given up. So is a match whose
@@ -138,6 +143,7 @@ impl Default for MapperOptions {
             local_rebuild: 5,
             key_motion: Window { linear: 0.1, angular: 0.05 },
             calibrate_odometry: true,
+            learn_odometry_noise: false,
             recovery_score: 0.8,
             recovery_turn: std::f64::consts::FRAC_PI_2,
             quick_motion: Window { linear: 0.1, angular: 0.05 },
@@ -251,6 +257,7 @@ pub struct Mapper {
     local: Option<LocalMap>,
     /// What the odometry's errors have been found to be.
     calibration: OdometryCalibration,
+    odometry_noise: OdometryNoise,
     /// The latest scans' [`ScanGeometry`], by node.
     geometries: std::collections::VecDeque<(usize, std::sync::Arc<ScanGeometry>)>,
     /// The same, of older scans.
@@ -322,6 +329,11 @@ impl Mapper {
     /// What the odometry's systematic errors have been found to be.
     pub fn calibration(&self) -> &OdometryCalibration {
         &self.calibration
+    }
+
+    /// How much surer than its noise model the odometry has proved (distance, turn).
+    pub fn odometry_noise(&self) -> &OdometryNoise {
+        &self.odometry_noise
     }
 
     /// The options.
@@ -603,12 +615,17 @@ impl Mapper {
             let local = self.local.as_ref().expect("just built");
             let (field, coarse) = (&local.field.fine, &local.field.coarse);
             let nominal = odometry_information(&delta);
+            // The chain's edge holds the odometry by the model (an interval's error says little
+            // of how errors add up over many: a calibrated odometry's are alike from one to the
+            // next); the match is refined against it as surely as it has proved to predict.
             let mut h_odom = nominal;
+            let mut h_prior =
+                if o.learn_odometry_noise { self.odometry_noise.information(&nominal) } else { nominal };
             let dist = delta.x.hypot(delta.y);
             // A short interval's prediction is within the refinement's reach: refined from it
             // alone, a good fit is the match. Otherwise (and when that fit is poor) search.
             let quick = (dist < o.quick_motion.linear && delta.theta.abs() < o.quick_motion.angular)
-                .then(|| refine(field, &points, guess, guess, h_odom / 10.0, 15))
+                .then(|| refine(field, &points, guess, guess, h_prior / 10.0, 15))
                 .filter(|m| m.score >= o.recovery_score);
             let (m, recovered) = match quick {
                 Some(m) => {
@@ -623,11 +640,12 @@ impl Mapper {
                             self.stats.recoveries += 1;
                             // The odometry's heading is not to be trusted for this interval.
                             h_odom[(2, 2)] = weak_prior(points.len())[(2, 2)] * 10.0;
+                            h_prior[(2, 2)] = h_odom[(2, 2)];
                             (m, anchor, true)
                         }
                         None => (m, guess, false),
                     };
-                    (refine(field, &points, m.pose, anchor, h_odom / 10.0, 15), recovered)
+                    (refine(field, &points, m.pose, anchor, h_prior / 10.0, 15), recovered)
                 }
             };
             if m.score > 0.3 {
@@ -657,6 +675,7 @@ impl Mapper {
         }
         let measured = self.nodes[k - 1].pose.between(&pose);
         self.calibration.observe(&delta, &measured, pinned.0, pinned.1);
+        self.odometry_noise.observe(&predicted, &measured, &odometry_information(&delta), pinned.0, pinned.1);
         self.push_edge(Edge { from: k - 1, to: k, measurement: measured, information: info, robust: false });
         let travel = self.nodes[k - 1].travel + delta.x.hypot(delta.y) + 0.2 * delta.theta.abs();
         self.nodes.push(Node { time, pose, odom, points, scan: scan.clone(), travel });

@@ -56,6 +56,13 @@ pub struct MapArgs {
     /// prediction where the scans cannot: featureless or glass-walled corridors)
     #[arg(long)]
     no_odometry_calibration: bool,
+    /// Refine each match against the odometry as surely as it has proved to predict where the
+    /// scans measured the motion (learnt, at most 3 times surer or looser), not as its fixed
+    /// noise model says (10 % of the distance and of the turn). With --sigma 0.05 the real
+    /// Intel logs and the simulated URG worlds map better, the long SICK loops a little worse
+    /// (docs/BENCHMARKS.md)
+    #[arg(long)]
+    learn_odometry_noise: bool,
     /// Skip the final search: when the log ends, every key scan half a metre apart is matched
     /// against the submaps (8 m stretches of path) of the other passes near it, and the
     /// closures found are added before the last optimisation (on by default: it finds the
@@ -142,6 +149,7 @@ impl MapArgs {
             local_scans: self.local_scans.max(1),
             loop_score: self.loop_score,
             calibrate_odometry: !self.no_odometry_calibration,
+            learn_odometry_noise: self.learn_odometry_noise,
             final_closures: !self.no_final_closures,
             sigma: self.sigma,
             ..MapperOptions::default()
@@ -242,6 +250,12 @@ impl MapArgs {
                 drift.to_degrees(),
                 c.metres_learnt(),
                 c.radians_learnt().to_degrees()
+            );
+        }
+        if mapper.options().learn_odometry_noise {
+            let (distance, turn) = mapper.odometry_noise().factors();
+            println!(
+                "odometry held {distance:.2}× (distance) and {turn:.2}× (turns) as surely as its noise model says, as it predicted where the scans measured the motion"
             );
         }
         println!(
