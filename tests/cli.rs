@@ -706,6 +706,18 @@ fn eval_relations_gives_the_reference_scripts_numbers() {
     );
 }
 
+/// Maps `log` with `args`, and returns what the command said and the trajectory's mean
+/// translational error over `relations`.
+fn mapped_relations_error(log: &str, relations: &str, args: &[&str]) -> (String, f64) {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("m").display().to_string();
+    let (said, _) = ok(&[&["map", log, "-o", &out_dir, "-q"], args].concat());
+    let tum = dir.path().join("m/trajectory.tum").display().to_string();
+    let (json, _) = ok(&["eval", "relations", relations, &tum, "--json"]);
+    let score: serde_json::Value = serde_json::from_str(&json).unwrap();
+    (said, score["abs_trans_m"]["mean"].as_f64().unwrap())
+}
+
 #[test]
 fn the_hard_intel_log_maps_at_coarse_cells_too() {
     // Its odometry misses turns on the spot by up to 55 degrees; the recovery finds them by a
@@ -715,17 +727,10 @@ fn the_hard_intel_log_maps_at_coarse_cells_too() {
     let (Some(hard), Some(rel)) = (shared("intel-drift-hard.clf.gz"), shared("intel.relations")) else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    let out_dir = dir.path().join("m").display().to_string();
-    ok(&["map", &hard, "-o", &out_dir, "-q", "--resolution", "0.1"]);
-    let tum = dir.path().join("m/trajectory.tum").display().to_string();
-    let (json, _) = ok(&["eval", "relations", &rel, &tum, "--json"]);
-    let score: serde_json::Value = serde_json::from_str(&json).unwrap();
-    let mean = score["abs_trans_m"]["mean"].as_f64().unwrap();
+    let (_, mean) = mapped_relations_error(&hard, &rel, &["--resolution", "0.1"]);
     assert!(mean < 0.3, "mean translational error {mean} m over the relations");
 }
 
-/// A temporary folder holding `s.mcap`: `seconds` of `rfidbot sim seed-test1`.
 #[test]
 fn a_learnt_odometry_noise_with_a_sharper_field_maps_the_hard_intel_log_better() {
     // Its odometry is far worse than the noise model says (a synthetic drift), and the real
@@ -733,21 +738,16 @@ fn a_learnt_odometry_noise_with_a_sharper_field_maps_the_hard_intel_log_better()
     let (Some(hard), Some(rel)) = (shared("intel-drift-hard.clf.gz"), shared("intel.relations")) else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    let out_dir = dir.path().join("m").display().to_string();
-    let (said, _) = ok(&["map", &hard, "-o", &out_dir, "-q", "--sigma", "0.05", "--learn-odometry-noise"]);
+    let (said, mean) = mapped_relations_error(&hard, &rel, &["--sigma", "0.05", "--learn-odometry-noise"]);
     let held = said.lines().find(|l| l.starts_with("odometry held")).expect("the summary says how surely");
     let factors: Vec<f64> =
         held.split_whitespace().filter_map(|w| w.strip_suffix('×')).map(|f| f.parse().unwrap()).collect();
     assert!(factors.len() == 2 && factors.iter().all(|&f| f < 0.5), "{held}");
-    let tum = dir.path().join("m/trajectory.tum").display().to_string();
-    let (json, _) = ok(&["eval", "relations", &rel, &tum, "--json"]);
-    let score: serde_json::Value = serde_json::from_str(&json).unwrap();
-    let mean = score["abs_trans_m"]["mean"].as_f64().unwrap();
     // The defaults: 0.066 m.
     assert!(mean < 0.06, "mean translational error {mean} m over the relations");
 }
 
+/// A temporary folder holding `s.mcap`: `seconds` of `rfidbot sim seed-test1`.
 fn simulated_hallway(seconds: &str) -> (tempfile::TempDir, String) {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("s.mcap").display().to_string();
