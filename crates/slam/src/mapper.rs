@@ -257,6 +257,7 @@ pub struct Mapper {
     local: Option<LocalMap>,
     /// What the odometry's errors have been found to be.
     calibration: OdometryCalibration,
+    /// How well the (calibrated) odometry has predicted.
     odometry_noise: OdometryNoise,
     /// The latest scans' [`ScanGeometry`], by node.
     geometries: std::collections::VecDeque<(usize, std::sync::Arc<ScanGeometry>)>,
