@@ -53,8 +53,39 @@ pub fn read_log_each(
     Ok((report, format))
 }
 
+/// What [`read_in_time_order`] read.
+pub struct InOrder {
+    /// Records read (and handed on).
+    pub records: usize,
+    pub report: ReadReport,
+    pub format: Format,
+    /// Records that came more than the window after a later one, handed on out of order.
+    pub late: u64,
+}
+
+/// Reads one log, handing its records to `each` put back in time order within `window` (at
+/// most `max_held` held back, [`TimeOrder`]); says nothing (see [`say`]).
+pub fn read_in_time_order(
+    path: &Path,
+    args: &ReadArgs,
+    window: Duration,
+    max_held: usize,
+    mut each: impl FnMut(Record),
+) -> Result<InOrder> {
+    let mut order = TimeOrder::new(window, max_held);
+    let mut records = 0;
+    let options = ReadOptions { lenient: args.lenient, topics: None };
+    let (report, format) = read_file_each(path, args.from, options, |r| {
+        records += 1;
+        order.push(r, &mut each);
+    })
+    .context("cannot read")?;
+    order.finish(&mut each);
+    Ok(InOrder { records, report, format, late: order.late() })
+}
+
 /// Prints to stderr what reading `path` skipped (with `say_skipped`), found bad or cut short.
-fn say(path: &Path, r: &ReadReport, say_skipped: bool) {
+pub fn say(path: &Path, r: &ReadReport, say_skipped: bool) {
     for (what, n) in r.skipped.iter().filter(|_| say_skipped) {
         eprintln!("{}: skipped {n} × {what}", path.display());
     }
@@ -88,20 +119,10 @@ pub fn read_merged_each(paths: &[PathBuf], args: &ReadArgs, mut each: impl FnMut
         let mut streams = Vec::new();
         for path in paths {
             let (tx, rx) = std::sync::mpsc::sync_channel::<Record>(256);
-            let reader = scope.spawn(move || -> Result<(usize, ReadReport, Format, u64)> {
-                let mut order = TimeOrder::new(MERGE_WINDOW, MERGE_MAX_HELD);
-                let mut send = |r| {
+            let reader = scope.spawn(move || {
+                read_in_time_order(path, args, MERGE_WINDOW, MERGE_MAX_HELD, |r| {
                     let _ = tx.send(r);
-                };
-                let mut n = 0;
-                let options = ReadOptions { lenient: args.lenient, topics: None };
-                let (report, format) = read_file_each(path, args.from, options, |r| {
-                    n += 1;
-                    order.push(r, &mut send);
                 })
-                .context("cannot read")?;
-                order.finish(&mut send);
-                Ok((n, report, format, order.late()))
             });
             streams.push((rx, reader));
         }
@@ -116,7 +137,7 @@ pub fn read_merged_each(paths: &[PathBuf], args: &ReadArgs, mut each: impl FnMut
         }
         for ((_, reader), path) in streams.into_iter().zip(paths) {
             // What each log's reading says, said log by log in their order.
-            let (n, report, format, late) =
+            let InOrder { records: n, report, format, late } =
                 reader.join().map_err(|_| anyhow::anyhow!("the reader of {} panicked", path.display()))??;
             say(path, &report, true);
             said(n, path, format);

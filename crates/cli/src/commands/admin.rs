@@ -3,10 +3,9 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use rfidbot_logs::TimeOrder;
 use rfidbot_msgs::{Message, topics};
 
-use crate::input::{ReadArgs, read_log_each};
+use crate::input::{ReadArgs, read_in_time_order, read_log_each, say};
 
 /// Print robot.toml's settings: --example prints the commented defaults; with FILE, checks it.
 ///
@@ -93,28 +92,21 @@ impl ReplayArgs {
         let (tx, rx) = tokio::sync::mpsc::channel(1024);
         let (path, read) = (self.log.clone(), self.read.clone());
         let reader = std::thread::spawn(move || -> Result<u64> {
-            let mut order = TimeOrder::new(REORDER_WINDOW, REORDER_MAX_HELD);
-            let mut send = |r| {
+            let read = read_in_time_order(&path, &read, REORDER_WINDOW, REORDER_MAX_HELD, |r| {
                 // A replay that has ended takes no more; the rest of the log is passed over.
                 let _ = tx.blocking_send(r);
-            };
-            read_log_each(&path, &read, true, None, |r| order.push(r, &mut send))?;
-            order.finish(&mut send);
-            Ok(order.late())
+            })?;
+            say(&path, &read.report, true);
+            Ok(read.late)
         });
         let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
-        let replayed = rt.block_on(async {
-            let shutdown = async {
-                match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-                    Ok(mut term) => tokio::select! {
-                        _ = tokio::signal::ctrl_c() => {}
-                        _ = term.recv() => {}
-                    },
-                    Err(_) => std::future::pending().await,
-                }
-            };
-            rfidbot_runtime::replay(rx, self.speed, self.output.as_deref(), !self.quiet, shutdown).await
-        });
+        let replayed = rt.block_on(rfidbot_runtime::replay(
+            rx,
+            self.speed,
+            self.output.as_deref(),
+            !self.quiet,
+            super::interrupted(),
+        ));
         let s = replayed.map_err(anyhow::Error::msg)?;
         if s.stopped {
             // The reader may be waiting to hand on the next record: it ends with the process.

@@ -213,13 +213,7 @@ fn check_probabilities(options: &[(&str, f64)]) -> Result<()> {
 /// Blocks until SIGINT or SIGTERM.
 pub fn wait_for_ctrl_c() -> Result<()> {
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
-    rt.block_on(async {
-        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
-        tokio::select! {
-            r = tokio::signal::ctrl_c() => r,
-            _ = term.recv() => Ok(()),
-        }
-    })?;
+    rt.block_on(super::interrupted());
     Ok(())
 }
 

@@ -14,6 +14,20 @@ mod run;
 mod sim;
 mod tags;
 
+/// Completes at the first SIGINT (Ctrl-C) or SIGTERM: how a run, a replay or a mock is told
+/// to stop.
+pub async fn interrupted() {
+    match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+        Ok(mut term) => tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = term.recv() => {}
+        },
+        Err(_) => {
+            let _ = tokio::signal::ctrl_c().await;
+        }
+    }
+}
+
 /// The subcommands.
 #[derive(Subcommand, Debug)]
 pub enum Command {

@@ -126,11 +126,6 @@ impl RunArgs {
             let (quit_tx, quit_rx) = tokio::sync::oneshot::channel::<()>();
             let keyboard = teleop.map(|t| std::thread::spawn(move || keyboard(t, quit_tx)));
             let shutdown = async move {
-                let mut term = match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-                {
-                    Ok(t) => t,
-                    Err(_) => return std::future::pending().await,
-                };
                 // Without a keyboard the quit sender is gone at once: that is not a quit.
                 let quit = async {
                     if quit_rx.await.is_err() {
@@ -138,8 +133,7 @@ impl RunArgs {
                     }
                 };
                 tokio::select! {
-                    _ = tokio::signal::ctrl_c() => {}
-                    _ = term.recv() => {}
+                    _ = super::interrupted() => {}
                     _ = quit => {}
                 }
             };
