@@ -383,6 +383,30 @@ fn sim_with_the_sick_records_its_beams_and_rate_and_maps() {
 }
 
 #[test]
+fn perfect_odometry_is_the_truth_and_the_default_one_is_a_percent_long() {
+    let dir = tempfile::tempdir().unwrap();
+    // The path's length over 3 m stretches, in per cent, and the ATE, of the log's odometry.
+    let odometry = |name: &str, extra: &[&str]| -> (f64, f64) {
+        let log = dir.path().join(format!("{name}.mcap")).display().to_string();
+        let mut args = vec!["sim", "seed-test3", "-o", &log, "--duration", "60", "-q"];
+        args.extend_from_slice(extra);
+        ok(&args);
+        let tum = dir.path().join(format!("{name}.tum")).display().to_string();
+        ok(&["convert", &log, &tum, "--pose-topic", "/odom"]);
+        let (out, _) = ok(&["eval", "truth", &log, &tum]);
+        let number = |after: &str| -> f64 {
+            out.split(after).nth(1).unwrap().split(' ').next().unwrap().parse().unwrap()
+        };
+        (number("ATE RMSE "), number(" m ("))
+    };
+    let (rmse, percent) = odometry("perfect", &["--perfect-odometry"]);
+    assert!(rmse < 0.005 && percent.abs() < 0.05, "ATE {rmse} m, path {percent} %");
+    // The simulated Create's wheels measure 1 % long (and drift besides).
+    let (rmse, percent) = odometry("drifting", &[]);
+    assert!(rmse > 0.02 && (percent - 1.0).abs() < 0.3, "ATE {rmse} m, path {percent} %");
+}
+
+#[test]
 fn sim_reports_world_file_errors_by_line() {
     let dir = tempfile::tempdir().unwrap();
     let world = dir.path().join("bad.toml");

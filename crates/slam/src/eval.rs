@@ -258,6 +258,57 @@ pub fn absolute_error(truth: &[Stamped], estimate: &[Stamped], tolerance: f64) -
     Some(TrajectoryError { matched: pairs.len(), rmse: (sq / n).sqrt(), max, heading_mean_deg: heading / n })
 }
 
+/// How long the estimate makes the path, window by window: the path is cut into stretches of
+/// at least `window` metres of true travel, and each stretch's chord (start to end) is taken in
+/// the estimate and in the truth. Chords, not the sums of steps: a pose's own error lengthens
+/// every step it ends, but a chord only by as much as its ends err. Stretches that turned back
+/// on themselves (a true chord under half the window) are left out.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PathScale {
+    /// Stretches measured.
+    pub stretches: usize,
+    /// Their chords summed in the truth, m.
+    pub truth_metres: f64,
+    /// ... and in the estimate, m.
+    pub estimate_metres: f64,
+}
+
+impl PathScale {
+    /// The estimate's chords over the truth's: under 1 when the map shrinks along the way.
+    pub fn ratio(&self) -> f64 {
+        self.estimate_metres / self.truth_metres
+    }
+}
+
+/// [`PathScale`] of `estimate` against `truth` (poses matched within `tolerance`, in the
+/// estimate's time order); `None` when no stretch of `window` metres was driven.
+pub fn path_scale(truth: &[Stamped], estimate: &[Stamped], tolerance: f64, window: f64) -> Option<PathScale> {
+    let mut ordered: Vec<&Stamped> = estimate.iter().collect();
+    ordered.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let pairs: Vec<(Xyt, Xyt)> =
+        ordered.iter().filter_map(|e| lookup(truth, e.0, tolerance).map(|t| ((e.1, e.2, e.3), t))).collect();
+    let mut out = PathScale { stretches: 0, truth_metres: 0.0, estimate_metres: 0.0 };
+    let mut start = 0;
+    let mut travel = 0.0;
+    for i in 1..pairs.len() {
+        let (a, b) = (pairs[i - 1].1, pairs[i].1);
+        travel += (b.0 - a.0).hypot(b.1 - a.1);
+        if travel >= window {
+            let (e0, t0) = pairs[start];
+            let (e1, t1) = pairs[i];
+            let chord = (t1.0 - t0.0).hypot(t1.1 - t0.1);
+            if chord >= 0.5 * window {
+                out.stretches += 1;
+                out.truth_metres += chord;
+                out.estimate_metres += (e1.0 - e0.0).hypot(e1.1 - e0.1);
+            }
+            start = i;
+            travel = 0.0;
+        }
+    }
+    (out.stretches > 0).then_some(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -322,5 +373,42 @@ mod tests {
         );
         assert!(parse_relations("r", "FLASER 1 2 0 0 0 0 0 0.5\n").is_ok());
         assert!(parse_tum("t", "# c\n1 0 0 0 0 0 0 1\nx\n").unwrap_err().starts_with("t:3:"));
+    }
+
+    #[test]
+    fn the_path_scale_finds_a_shrunk_map_and_not_a_noisy_one() {
+        // A lap of a 10 m × 6 m rectangle, a pose every 2 cm.
+        let mut truth: Vec<Stamped> = Vec::new();
+        let corners = [(0.0, 0.0), (10.0, 0.0), (10.0, 6.0), (0.0, 6.0), (0.0, 0.0)];
+        for w in corners.windows(2) {
+            let ((x0, y0), (x1, y1)): ((f64, f64), (f64, f64)) = (w[0], w[1]);
+            let n = ((x1 - x0).hypot(y1 - y0) / 0.02).round() as usize;
+            for k in 0..n {
+                let f = k as f64 / n as f64;
+                let t = truth.len() as f64 * 0.1;
+                truth.push((t, x0 + f * (x1 - x0), y0 + f * (y1 - y0), (y1 - y0).atan2(x1 - x0)));
+            }
+        }
+        let same = path_scale(&truth, &truth, 0.01, 3.0).unwrap();
+        assert!(same.stretches >= 9 && (same.ratio() - 1.0).abs() < 1e-12, "{same:?}");
+        // Shrunk by 1 % (and moved: a chord does not care where).
+        let shrunk: Vec<Stamped> =
+            truth.iter().map(|p| (p.0, 0.99 * p.1 + 4.0, 0.99 * p.2 - 1.0, p.3)).collect();
+        let r = path_scale(&truth, &shrunk, 0.01, 3.0).unwrap().ratio();
+        assert!((r - 0.99).abs() < 1e-9, "{r}");
+        // Every pose off by up to ±1 cm: each step's length would grow by about 8 %, the
+        // chords by nothing to speak of.
+        let mut seed = 1u64;
+        let mut noise = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.02
+        };
+        let noisy: Vec<Stamped> = truth.iter().map(|p| (p.0, p.1 + noise(), p.2 + noise(), p.3)).collect();
+        let r = path_scale(&truth, &noisy, 0.01, 3.0).unwrap().ratio();
+        assert!((r - 1.0).abs() < 0.002, "{r}");
+        // Nothing matched in time, or too short a drive: no figure.
+        let later: Vec<Stamped> = truth.iter().map(|p| (p.0 + 1000.0, p.1, p.2, p.3)).collect();
+        assert_eq!(path_scale(&truth, &later, 0.01, 3.0), None);
+        assert_eq!(path_scale(&truth[..100], &truth[..100], 0.01, 3.0), None);
     }
 }

@@ -450,7 +450,8 @@ impl EvalRelationsArgs {
 }
 
 /// The absolute trajectory error against a simulated run's ground truth, after the best rigid
-/// alignment: RMSE and max.
+/// alignment: RMSE and max; and the path's length, stretch by stretch (3 m chords of the true
+/// path in both), which tells a map shrunk or stretched along the way from one merely bent.
 ///
 /// Example:
 ///   rfidbot eval truth loop.mcap map/trajectory.tum
@@ -467,6 +468,9 @@ pub struct EvalTruthArgs {
     #[command(flatten)]
     read: ReadArgs,
 }
+
+/// The stretches of path `eval truth` measures the path's length over, metres.
+const PATH_STRETCH: f64 = 3.0;
 
 impl EvalTruthArgs {
     pub fn run(self) -> Result<()> {
@@ -487,6 +491,18 @@ impl EvalTruthArgs {
             "ATE RMSE {:.4} m, max {:.4} m, mean heading error {:.3} deg",
             e.rmse, e.max, e.heading_mean_deg
         );
+        if let Some(p) = eval::path_scale(&truth, &est, self.tolerance, PATH_STRETCH) {
+            let percent = 100.0 * (p.ratio() - 1.0);
+            let how = match percent {
+                p if p <= -0.005 => "shrunk along the way",
+                p if p >= 0.005 => "stretched along the way",
+                _ => "as long as the truth",
+            };
+            println!(
+                "path length: {} stretches of {PATH_STRETCH} m, {:.3} m against the truth's {:.3} m ({percent:+.2} %: {how})",
+                p.stretches, p.estimate_metres, p.truth_metres,
+            );
+        }
         Ok(())
     }
 }

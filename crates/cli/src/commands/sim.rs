@@ -9,7 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rfidbot_control::{Controller, HallwayDrive, RouteConfig, RouteFollower};
 use rfidbot_logs::McapRecorder;
 use rfidbot_msgs::{Message, Record, Transform, topics};
-use rfidbot_sim::{DriveKind, LaserConfig, RunOptions, SimConfig, Simulator, World, run};
+use rfidbot_sim::{DriveKind, LaserConfig, OdometryConfig, RunOptions, SimConfig, Simulator, World, run};
 
 /// Simulate a robot run in a world and record it as MCAP, with ground truth.
 ///
@@ -46,6 +46,10 @@ pub struct SimArgs {
     /// The laser scanner
     #[arg(long, value_enum, default_value_t = Laser::Urg04lx)]
     laser: Laser,
+    /// Odometry without drift or noise (the wheels' true motion): what the scans alone then
+    /// make of it shows the mapper's own errors
+    #[arg(long)]
+    perfect_odometry: bool,
     /// No progress bar
     #[arg(long, short)]
     quiet: bool,
@@ -105,7 +109,19 @@ impl SimArgs {
             Laser::Urg04lx => LaserConfig::default(),
             Laser::SickLms200 => LaserConfig::sick_lms200(),
         };
-        let config = SimConfig { seed: self.seed, laser, ..SimConfig::default() };
+        let odometry = if self.perfect_odometry {
+            OdometryConfig {
+                scale_error: 0.0,
+                turn_scale_error: 0.0,
+                turn_bias: 0.0,
+                trans_noise: 0.0,
+                rot_noise: 0.0,
+                rot_noise_per_metre: 0.0,
+            }
+        } else {
+            OdometryConfig::default()
+        };
+        let config = SimConfig { seed: self.seed, laser, odometry, ..SimConfig::default() };
         let mut sim = Simulator::new(&world, config.clone());
 
         let partial = self.output.with_extension("mcap.partial");
