@@ -46,6 +46,20 @@ impl Default for OdometryConfig {
     }
 }
 
+impl OdometryConfig {
+    /// No drift and no noise: the wheels' true motion.
+    pub fn perfect() -> Self {
+        OdometryConfig {
+            scale_error: 0.0,
+            turn_scale_error: 0.0,
+            turn_bias: 0.0,
+            trans_noise: 0.0,
+            rot_noise: 0.0,
+            rot_noise_per_metre: 0.0,
+        }
+    }
+}
+
 /// One step's measured motion: what the Create reports as distance and angle.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Increment {

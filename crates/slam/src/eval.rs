@@ -283,10 +283,9 @@ impl PathScale {
 /// [`PathScale`] of `estimate` against `truth` (poses matched within `tolerance`, in the
 /// estimate's time order); `None` when no stretch of `window` metres was driven.
 pub fn path_scale(truth: &[Stamped], estimate: &[Stamped], tolerance: f64, window: f64) -> Option<PathScale> {
-    let mut ordered: Vec<&Stamped> = estimate.iter().collect();
+    let mut ordered = estimate.to_vec();
     ordered.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let pairs: Vec<(Xyt, Xyt)> =
-        ordered.iter().filter_map(|e| lookup(truth, e.0, tolerance).map(|t| ((e.1, e.2, e.3), t))).collect();
+    let pairs = matched_pairs(truth, &ordered, tolerance);
     let mut out = PathScale { stretches: 0, truth_metres: 0.0, estimate_metres: 0.0 };
     let mut start = 0;
     let mut travel = 0.0;

@@ -109,18 +109,8 @@ impl SimArgs {
             Laser::Urg04lx => LaserConfig::default(),
             Laser::SickLms200 => LaserConfig::sick_lms200(),
         };
-        let odometry = if self.perfect_odometry {
-            OdometryConfig {
-                scale_error: 0.0,
-                turn_scale_error: 0.0,
-                turn_bias: 0.0,
-                trans_noise: 0.0,
-                rot_noise: 0.0,
-                rot_noise_per_metre: 0.0,
-            }
-        } else {
-            OdometryConfig::default()
-        };
+        let odometry =
+            if self.perfect_odometry { OdometryConfig::perfect() } else { OdometryConfig::default() };
         let config = SimConfig { seed: self.seed, laser, odometry, ..SimConfig::default() };
         let mut sim = Simulator::new(&world, config.clone());
 
