@@ -743,6 +743,37 @@ fn mapped_relations_error(log: &str, relations: &str, args: &[&str]) -> (String,
 }
 
 #[test]
+fn a_loop_closure_keeps_its_search_pose_when_the_refinement_walks_off() {
+    // The Intel map (as mapped from the drift log) as a world, a simulated SICK driven with
+    // perfect odometry for 150 s: the online closures are all that can err. Refined with only
+    // a weak prior, two of them (from 3–4 m away) had walked 20 cm off the search's pose onto
+    // one that left 40 % of the scan on unknown space: ATE 0.049 m; keeping the search's pose
+    // when its refinement scores lower, 0.012 m.
+    let Some(drift) = shared("intel-drift.clf.gz") else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).display().to_string();
+    ok(&["map", &drift, "-o", &path("intel"), "-q"]);
+    let log = path("k.mcap");
+    let world = path("intel/map.yaml");
+    ok(&[
+        "sim",
+        &world,
+        "-o",
+        &log,
+        "--laser",
+        "sick-lms200",
+        "--duration",
+        "150",
+        "--perfect-odometry",
+        "-q",
+    ]);
+    ok(&["map", &log, "-o", &path("m"), "-q", "--no-odometry-calibration", "--no-final-closures"]);
+    let (truth, _) = ok(&["eval", "truth", &log, &path("m/trajectory.tum")]);
+    let rmse: f64 = truth.split("ATE RMSE ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    assert!(rmse < 0.025, "{truth}");
+}
+
+#[test]
 fn the_hard_intel_log_maps_at_coarse_cells_too() {
     // Its odometry misses turns on the spot by up to 55 degrees; the recovery finds them by a
     // score threshold, which 10 cm cells had put out of reach (a right match scores about a

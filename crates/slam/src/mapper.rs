@@ -1102,6 +1102,13 @@ fn landing(points: &[[f64; 2]], guess: Pose2, window: Window) -> Option<Bounds> 
 /// graph's uncertainty, one outside it. Returns the matched pose and the edge's information.
 /// (The Hessian only for a match that passed the cheaper tests.) The error says why a match
 /// was rejected.
+///
+/// The refinement is kept only when it scores about as well as the search's pose (within
+/// [`REFINED_SLACK`]). With only a weak prior to hold it, Gauss–Newton can walk off the
+/// search's peak onto a pose that fits part of the scan better and moves the rest onto
+/// unknown space, which its cost (the mean over the points on known space) does not count
+/// against it: from a few metres away, a closure in the Intel map fitted 110 of 172 points at
+/// the truth, the refinement 22 cm off fitted 67 and was taken.
 #[allow(clippy::too_many_arguments)]
 fn closure_search(
     field: &LikelihoodField,
@@ -1114,7 +1121,8 @@ fn closure_search(
     o: &MapperOptions,
 ) -> Result<(Pose2, nalgebra::Matrix3<f64>), Rejection> {
     let found = correlative(field, coarse, points, guess, window, 8);
-    let m = refine(field, points, found.pose, found.pose, weak_prior(points.len()), 20);
+    let refined = refine(field, points, found.pose, found.pose, weak_prior(points.len()), 20);
+    let m = if refined.score >= found.score - REFINED_SLACK { refined } else { found };
     // The search's grid reaches a little past the window; when the window is the graph's
     // uncertainty, a best match out there is farther than it allows: the top of a slope
     // (along a corridor, towards where more of the scan overlaps the map), not a peak.
@@ -1134,6 +1142,12 @@ fn closure_search(
     }
     Ok((m.pose, closure_information(&h, found.spread, m.pose.theta)))
 }
+
+/// How much lower than the correlative search's pose a closure's refinement may score and be
+/// kept: the refinement fits between cells, the score is taken at their centres, and a right
+/// refinement scores within a few hundredths of its start (on the simulated logs within 0.01;
+/// the ones that walked off, 0.06–0.41 lower).
+const REFINED_SLACK: f64 = 0.05;
 
 /// A chain edge's information no better than a few millimetres and a few hundredths of a
 /// degree, `(Λ⁻¹ + S)⁻¹` (a match's Hessian alone would claim far more, and its errors from
