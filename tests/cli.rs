@@ -20,6 +20,13 @@ fn text(out: &[u8]) -> String {
     String::from_utf8_lossy(out).into_owned()
 }
 
+/// The number that follows `after` in `out` (up to the next space).
+#[track_caller]
+fn number_after(out: &str, after: &str) -> f64 {
+    let rest = out.split(after).nth(1).unwrap_or_else(|| panic!("no {after:?} in:\n{out}"));
+    rest.split(' ').next().unwrap().parse().unwrap()
+}
+
 #[track_caller]
 fn ok(args: &[&str]) -> (String, String) {
     let out = rfidbot(args);
@@ -394,10 +401,7 @@ fn perfect_odometry_is_the_truth_and_the_default_one_is_a_percent_long() {
         let tum = dir.path().join(format!("{name}.tum")).display().to_string();
         ok(&["convert", &log, &tum, "--pose-topic", "/odom"]);
         let (out, _) = ok(&["eval", "truth", &log, &tum]);
-        let number = |after: &str| -> f64 {
-            out.split(after).nth(1).unwrap().split(' ').next().unwrap().parse().unwrap()
-        };
-        (number("ATE RMSE "), number(" m ("))
+        (number_after(&out, "ATE RMSE "), number_after(&out, " m ("))
     };
     let (rmse, percent) = odometry("perfect", &["--perfect-odometry"]);
     assert!(rmse < 0.005 && percent.abs() < 0.05, "ATE {rmse} m, path {percent} %");
@@ -769,7 +773,7 @@ fn a_loop_closure_keeps_its_search_pose_when_the_refinement_walks_off() {
     ]);
     ok(&["map", &log, "-o", &path("m"), "-q", "--no-odometry-calibration", "--no-final-closures"]);
     let (truth, _) = ok(&["eval", "truth", &log, &path("m/trajectory.tum")]);
-    let rmse: f64 = truth.split("ATE RMSE ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let rmse = number_after(&truth, "ATE RMSE ");
     assert!(rmse < 0.025, "{truth}");
 }
 
@@ -839,7 +843,7 @@ fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
     let tum = out_dir.join("trajectory.tum");
     assert_eq!(std::fs::read_to_string(&tum).unwrap().lines().filter(|l| !l.starts_with('#')).count(), 601);
     let (truth, _) = ok(&["eval", "truth", &log, tum.to_str().unwrap()]);
-    let rmse: f64 = truth.split("ATE RMSE ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let rmse = number_after(&truth, "ATE RMSE ");
     assert!(rmse < 0.06, "{truth}");
     let plain = dir.path().join("plain");
     let (out, _) = ok(&[
