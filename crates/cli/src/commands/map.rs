@@ -493,10 +493,13 @@ impl EvalTruthArgs {
         );
         if let Some(p) = eval::path_scale(&truth, &est, self.tolerance, PATH_STRETCH) {
             let percent = 100.0 * (p.ratio() - 1.0);
-            let how = match percent {
-                p if p <= -0.005 => "shrunk along the way",
-                p if p >= 0.005 => "stretched along the way",
-                _ => "as long as the truth",
+            // As printed: within ±0.005 % it is as long.
+            let how = if percent <= -0.005 {
+                "shrunk along the way"
+            } else if percent >= 0.005 {
+                "stretched along the way"
+            } else {
+                "as long as the truth"
             };
             println!(
                 "path length: {} stretches of {PATH_STRETCH} m, {:.3} m against the truth's {:.3} m ({percent:+.2} %: {how})",
