@@ -747,6 +747,35 @@ fn mapped_relations_error(log: &str, relations: &str, args: &[&str]) -> (String,
 }
 
 #[test]
+fn the_hard_intel_log_maps_at_coarse_cells_too() {
+    // Its odometry misses turns on the spot by up to 55 degrees; the recovery finds them by a
+    // score threshold, which 10 cm cells had put out of reach (a right match scores about a
+    // tenth less there unless scores are scaled to the cell size): 2.95 m, then 0.15; and
+    // asked for 50 points, which a small room's walls are not at 10 cm cells: now 0.063.
+    let (Some(hard), Some(rel)) = (shared("intel-drift-hard.clf.gz"), shared("intel.relations")) else {
+        return;
+    };
+    let (_, mean) = mapped_relations_error(&hard, &rel, &["--resolution", "0.1"]);
+    assert!(mean < 0.3, "mean translational error {mean} m over the relations");
+}
+
+#[test]
+fn a_learnt_odometry_noise_with_a_sharper_field_maps_the_hard_intel_log_better() {
+    // Its odometry is far worse than the noise model says (a synthetic drift), and the real
+    // scans like a sharp field: held as loosely as it proved, the matches lead.
+    let (Some(hard), Some(rel)) = (shared("intel-drift-hard.clf.gz"), shared("intel.relations")) else {
+        return;
+    };
+    let (said, mean) = mapped_relations_error(&hard, &rel, &["--sigma", "0.05", "--learn-odometry-noise"]);
+    let held = said.lines().find(|l| l.starts_with("odometry held")).expect("the summary says how surely");
+    let factors: Vec<f64> =
+        held.split_whitespace().filter_map(|w| w.strip_suffix('×')).map(|f| f.parse().unwrap()).collect();
+    assert!(factors.len() == 2 && factors.iter().all(|&f| f < 0.5), "{held}");
+    // The defaults: 0.066 m.
+    assert!(mean < 0.06, "mean translational error {mean} m over the relations");
+}
+
+#[test]
 fn a_loop_closure_keeps_its_search_pose_when_the_refinement_walks_off() {
     // The Intel map (as mapped from the drift log) as a world, a simulated SICK driven with
     // perfect odometry for 150 s: the online closures are all that can err. Refined with only
@@ -775,35 +804,6 @@ fn a_loop_closure_keeps_its_search_pose_when_the_refinement_walks_off() {
     let (truth, _) = ok(&["eval", "truth", &log, &path("m/trajectory.tum")]);
     let rmse = number_after(&truth, "ATE RMSE ");
     assert!(rmse < 0.025, "{truth}");
-}
-
-#[test]
-fn the_hard_intel_log_maps_at_coarse_cells_too() {
-    // Its odometry misses turns on the spot by up to 55 degrees; the recovery finds them by a
-    // score threshold, which 10 cm cells had put out of reach (a right match scores about a
-    // tenth less there unless scores are scaled to the cell size): 2.95 m, then 0.15; and
-    // asked for 50 points, which a small room's walls are not at 10 cm cells: now 0.063.
-    let (Some(hard), Some(rel)) = (shared("intel-drift-hard.clf.gz"), shared("intel.relations")) else {
-        return;
-    };
-    let (_, mean) = mapped_relations_error(&hard, &rel, &["--resolution", "0.1"]);
-    assert!(mean < 0.3, "mean translational error {mean} m over the relations");
-}
-
-#[test]
-fn a_learnt_odometry_noise_with_a_sharper_field_maps_the_hard_intel_log_better() {
-    // Its odometry is far worse than the noise model says (a synthetic drift), and the real
-    // scans like a sharp field: held as loosely as it proved, the matches lead.
-    let (Some(hard), Some(rel)) = (shared("intel-drift-hard.clf.gz"), shared("intel.relations")) else {
-        return;
-    };
-    let (said, mean) = mapped_relations_error(&hard, &rel, &["--sigma", "0.05", "--learn-odometry-noise"]);
-    let held = said.lines().find(|l| l.starts_with("odometry held")).expect("the summary says how surely");
-    let factors: Vec<f64> =
-        held.split_whitespace().filter_map(|w| w.strip_suffix('×')).map(|f| f.parse().unwrap()).collect();
-    assert!(factors.len() == 2 && factors.iter().all(|&f| f < 0.5), "{held}");
-    // The defaults: 0.066 m.
-    assert!(mean < 0.06, "mean translational error {mean} m over the relations");
 }
 
 /// A temporary folder holding `s.mcap`: `seconds` of `rfidbot sim seed-test1`.

@@ -1,6 +1,7 @@
 //! How well the odometry predicts, learnt where the scans measured the motion: the prior a
-//! match is refined against, and the chain's edges, hold the odometry as surely as it has
-//! proved to be, not as a fixed noise model says.
+//! match is refined against holds the odometry as surely as it has proved to be, not as a
+//! fixed noise model says (the chain's edges keep the model: one interval's error says little
+//! of how a calibrated odometry's errors add up over many).
 //!
 //! A good odometry (or one the calibration has corrected) predicts far better than the model's
 //! 10 % of the distance; held that loosely, a match's faint pull along a featureless corridor
