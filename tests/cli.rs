@@ -320,7 +320,9 @@ fn usage_errors_exit_2_and_missing_files_exit_1() {
     assert_eq!(out.status.code(), Some(1));
     assert!(text(&out.stderr).contains("--to"), "{}", text(&out.stderr));
     let out_dir = dir.path().join("m").display().to_string();
-    for (flag, value) in [("--sigma", "0"), ("--sigma", "1.5"), ("--resolution", "2")] {
+    for (flag, value) in
+        [("--sigma", "0"), ("--sigma", "1.5"), ("--resolution", "2"), ("--match-resolution", "0")]
+    {
         let out = rfidbot(&["map", &repo("fixtures/report/rawdata.log"), "-o", &out_dir, flag, value]);
         assert_eq!(out.status.code(), Some(1), "{flag} {value}");
         assert!(text(&out.stderr).contains(flag), "{}", text(&out.stderr));
@@ -755,8 +757,37 @@ fn the_hard_intel_log_maps_at_coarse_cells_too() {
     let (Some(hard), Some(rel)) = (shared("intel-drift-hard.clf.gz"), shared("intel.relations")) else {
         return;
     };
-    let (_, mean) = mapped_relations_error(&hard, &rel, &["--resolution", "0.1"]);
+    let (_, mean) = mapped_relations_error(&hard, &rel, &["--match-resolution", "0.1"]);
     assert!(mean < 0.3, "mean translational error {mean} m over the relations");
+}
+
+#[test]
+fn the_maps_cell_size_leaves_the_trajectory_as_it_is() {
+    // The hard log matched on 3 cm or 10 cm cells bends (0.27 and 0.17 m over the relations
+    // against 0.065 at 5 cm): a finer or coarser map must not mean a worse one.
+    let Some(hard) = shared("intel-drift-hard.clf.gz") else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let mut trajectories = Vec::new();
+    for (name, cells) in [("default", "0.05"), ("fine", "0.03"), ("coarse", "0.1")] {
+        let out_dir = dir.path().join(name);
+        let (said, _) = ok(&["map", &hard, "-o", out_dir.to_str().unwrap(), "-q", "--resolution", cells]);
+        assert!(said.contains(&format!("cells of {cells} m")), "{said}");
+        let yaml = std::fs::read_to_string(out_dir.join("map.yaml")).unwrap();
+        assert!(yaml.contains(&format!("resolution: {cells}")), "{yaml}");
+        trajectories.push((std::fs::read(out_dir.join("trajectory.tum")).unwrap(), said));
+    }
+    let columns = |said: &str| -> f64 {
+        let size = said.split(" cells of").next().unwrap().rsplit(' ').next().unwrap();
+        size.split('×').next().unwrap().parse().unwrap()
+    };
+    assert!(
+        trajectories.iter().all(|(t, _)| *t == trajectories[0].0),
+        "the same trajectory at every cell size"
+    );
+    // The same extent in more or fewer cells.
+    let (w5, w3, w10) =
+        (columns(&trajectories[0].1), columns(&trajectories[1].1), columns(&trajectories[2].1));
+    assert!((w3 * 0.03 - w5 * 0.05).abs() < 0.2 && (w10 * 0.1 - w5 * 0.05).abs() < 0.2, "{w5} {w3} {w10}");
 }
 
 #[test]

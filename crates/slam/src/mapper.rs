@@ -14,7 +14,9 @@ use crate::uncertainty::{Adjacency, Drift, Uncertainty};
 /// Options, with defaults that suit 2-D laser logs of buildings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MapperOptions {
-    /// Map cell size, metres.
+    /// Cell size of the likelihood fields scans are matched on, metres (and of the points a
+    /// scan keeps: one per cell). Not the written map's: [`crate::occupancy::render`] takes
+    /// its own, so a finer or coarser map does not change how the scans are matched.
     pub resolution: f64,
     /// The laser's pose on the robot.
     pub laser: Pose2,

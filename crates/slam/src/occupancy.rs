@@ -57,12 +57,13 @@ fn beams(mapper: &Mapper) -> impl Iterator<Item = (Pose2, [f64; 2], bool)> + '_ 
     })
 }
 
-/// Renders the mapper's scans at their poses into an occupancy map.
+/// Renders the mapper's scans at their poses into an occupancy map of `resolution`-metre
+/// cells (any size: the scans were matched on the mapper's own).
 ///
 /// The beams are worked out twice (for the map's extent, then to trace them) rather than
 /// held: a long log has millions.
-pub fn render(mapper: &Mapper) -> OccupancyMap {
-    let r = mapper.options().resolution;
+pub fn render(mapper: &Mapper, resolution: f64) -> OccupancyMap {
+    let r = resolution;
     let Some(b) = Bounds::of(beams(mapper).flat_map(|(from, to, _)| [[from.x, from.y], to])) else {
         return OccupancyMap::unknown(GridGeometry {
             resolution: r,

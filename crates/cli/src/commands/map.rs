@@ -27,9 +27,15 @@ pub struct MapArgs {
     /// The folder to write into (created if missing)
     #[arg(short, long, value_name = "DIR")]
     output: PathBuf,
-    /// Map cell size, metres
+    /// Cell size of the map written (map.pgm), metres. The scans are matched on cells of
+    /// --match-resolution whatever this is, so a finer or coarser map keeps the trajectory
     #[arg(long, default_value_t = 0.05)]
     resolution: f64,
+    /// Cell size of the likelihood fields the scans are matched on, metres. 0.05 suits the
+    /// default --sigma; finer or coarser cells match worse on every log measured (the
+    /// trajectory's errors at 0.03 and 0.1: docs/BENCHMARKS.md)
+    #[arg(long, default_value_t = 0.05)]
+    match_resolution: f64,
     /// The laser's distance ahead of the robot's centre, metres (default: the log's
     /// base_link → laser transform, or a CARMEN log's robot_frontlaser_offset PARAMs; else
     /// the mount its scans' laser poses agree on, as CARMEN logs record them beside the
@@ -129,6 +135,9 @@ impl MapArgs {
         if !(self.resolution > 0.005 && self.resolution < 1.0) {
             bail!("--resolution must be between 0.005 and 1 m");
         }
+        if !(self.match_resolution > 0.005 && self.match_resolution < 1.0) {
+            bail!("--match-resolution must be between 0.005 and 1 m");
+        }
         if !(self.sigma > 0.005 && self.sigma < 1.0) {
             bail!("--sigma must be between 0.005 and 1 m");
         }
@@ -143,7 +152,7 @@ impl MapArgs {
         }
         let (first, last) = (scans.iter().map(|s| s.0).min(), scans.iter().map(|s| s.0).max());
         let options = MapperOptions {
-            resolution: self.resolution,
+            resolution: self.match_resolution,
             laser,
             max_range: self.max_range,
             local_scans: self.local_scans.max(1),
@@ -192,7 +201,7 @@ impl MapArgs {
         let elapsed = started.elapsed().as_secs_f64();
         std::fs::create_dir_all(&self.output)
             .with_context(|| format!("cannot create {}", self.output.display()))?;
-        let map = rfidbot_slam::occupancy::render(&mapper);
+        let map = rfidbot_slam::occupancy::render(&mapper, self.resolution);
         map.save(&self.output, "map")?;
         let mut tum = String::from("# timestamp x y z qx qy qz qw\n");
         // In time order (the scans were mapped in the order they were recorded).
@@ -212,7 +221,7 @@ impl MapArgs {
         let s = mapper.stats();
         let span = first.zip(last).map_or(0.0, |(a, b)| b.secs_since(a));
         println!(
-            "mapped {} scans ({} key scans, {} matched without a search, {:.0} s of log) in {elapsed:.2} s ({:.0}× real time): {} loop closures accepted ({} agreeing with the graph, {} found in a wide window and confirmed), {} rejected, {} weak matches, {} odometry failures recovered; map {}×{} cells",
+            "mapped {} scans ({} key scans, {} matched without a search, {:.0} s of log) in {elapsed:.2} s ({:.0}× real time): {} loop closures accepted ({} agreeing with the graph, {} found in a wide window and confirmed), {} rejected, {} weak matches, {} odometry failures recovered; map {}×{} cells of {} m",
             s.scans,
             s.key_scans,
             s.quick_matches,
@@ -225,7 +234,8 @@ impl MapArgs {
             s.weak_matches,
             s.recoveries,
             map.geometry.width,
-            map.geometry.height
+            map.geometry.height,
+            map.geometry.resolution
         );
         if s.odometry_jumps > 0 {
             println!(
