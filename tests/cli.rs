@@ -762,6 +762,18 @@ fn the_hard_intel_log_maps_at_coarse_cells_too() {
 }
 
 #[test]
+fn the_hard_intel_log_maps_at_fine_cells_too() {
+    // Matched on 3 cm cells it bent (0.27 m over the relations): its 1° beams, every other one
+    // marked as a ray, left most cells in front of a wall unseen and the wall known only
+    // behind. Every beam now: 0.066.
+    let (Some(hard), Some(rel)) = (shared("intel-drift-hard.clf.gz"), shared("intel.relations")) else {
+        return;
+    };
+    let (_, mean) = mapped_relations_error(&hard, &rel, &["--match-resolution", "0.03"]);
+    assert!(mean < 0.1, "mean translational error {mean} m over the relations");
+}
+
+#[test]
 fn the_maps_cell_size_leaves_the_trajectory_as_it_is() {
     // The hard log matched on 3 cm or 10 cm cells bends (0.27 and 0.17 m over the relations
     // against 0.065 at 5 cm): a finer or coarser map must not mean a worse one.

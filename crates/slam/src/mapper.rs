@@ -393,7 +393,8 @@ impl Mapper {
     /// What a scan contributes to a likelihood field, in the robot frame (computed once per
     /// scan: the local map reuses it for as long as the scan is in it).
     ///
-    /// Seen: the beams of used readings, free space short of the limit where the sensor said
+    /// Seen: the beams of used readings (as many as [`ray_step`] keeps), free space short of
+    /// the limit where the sensor said
     /// "nothing within range" (the URG's error code 0); any other reading says nothing (one
     /// not used would mark a wall's cells seen with no point on them, and a reading at the
     /// maximum, CARMEN's 81.83 m, is only "no return": out of range, or a dark, shiny or
@@ -415,7 +416,8 @@ impl Mapper {
         let mut seen = Vec::new();
         let usable = self.usable(scan);
         let nothing_within = f64::from(scan.range_max).min(o.max_range) * (1.0 - 2.0 * o.range_margin);
-        for (i, &r) in scan.ranges.iter().enumerate().step_by(2) {
+        let step = ray_step(scan.angle_increment, o.resolution);
+        for (i, &r) in scan.ranges.iter().enumerate().step_by(step) {
             let length = if usable[i] {
                 f64::from(r)
             } else if r == 0.0 {
@@ -1060,6 +1062,21 @@ enum Rejection {
     Ambiguous,
 }
 
+/// How far out [`ray_step`] keeps neighbouring rays within a cell of each other, metres: about
+/// as far as the walls a building's scans mostly see.
+const RAY_SPACING_RANGE: f64 = 4.0;
+
+/// Every how many beams a scan's free space is marked by a ray: as few as keep neighbouring
+/// rays within a cell of each other [`RAY_SPACING_RANGE`] out (every other of a URG's 0.35°
+/// beams at 5 cm cells, every one of a SICK's 1°). Between rays farther apart the cells just in
+/// front of a wall lie unseen, and the unknown mask then leaves a wall known behind (its
+/// shadow) but not in front: at 1° and every other beam, the Intel scans' front end mapped
+/// worse the finer the cells (docs/BENCHMARKS.md).
+fn ray_step(increment: f64, resolution: f64) -> usize {
+    let step = resolution / (RAY_SPACING_RANGE * increment.abs());
+    if step.is_finite() { step.clamp(1.0, 64.0) as usize } else { 1 }
+}
+
 /// The field of a closure's map (walls `map`, seen `seen`) for matching `points` about `guess`
 /// in `window`: only where they can land (the whole map's field is a few times larger).
 fn closure_field(
@@ -1248,6 +1265,65 @@ mod tests {
         assert_eq!(corridor, corridor.transpose());
         let along = nalgebra::Vector3::new(1.0, -1.0, 0.0).normalize();
         assert!(along.dot(&(corridor * along)) < 1.5, "{corridor}");
+    }
+
+    #[test]
+    fn rays_are_dense_enough_to_know_a_wall_in_front_as_well_as_behind() {
+        // Every other of a URG's 0.35° beams, every one of a SICK's 1°; nonsense, every one.
+        let urg = std::f64::consts::TAU / 1024.0;
+        assert_eq!(ray_step(urg, 0.05), 2);
+        assert_eq!(ray_step(urg, 0.03), 1);
+        assert_eq!(ray_step(1f64.to_radians(), 0.05), 1);
+        assert_eq!(ray_step(0.0, 0.05), 1);
+        assert_eq!(ray_step(f64::NAN, 0.05), 1);
+        // A wall 3 m ahead seen through 1° beams: of the cells within 2σ of it, about as many
+        // are seen in front (where the beams came from) as behind (the wall's shadow), at 3 cm
+        // cells as many as beams 5 cm apart can see. With every other beam, 10 cm apart there:
+        // 59 % at 5 cm, 32 % at 3 cm, and the Intel scans' front end mapped the worse for it.
+        for (resolution, least) in [(0.03, 0.5), (0.05, 0.85), (0.1, 0.85)] {
+            let o = MapperOptions { resolution, ..MapperOptions::default() };
+            let mapper = Mapper::new(o.clone());
+            let increment = 1f64.to_radians();
+            let scan = LaserScan {
+                angle_min: -90f64.to_radians(),
+                angle_increment: increment,
+                range_min: 0.1,
+                range_max: 80.0,
+                ranges: (0..181)
+                    .map(|i| {
+                        let a = -std::f64::consts::FRAC_PI_2 + i as f64 * increment;
+                        // The wall x = 3, y within ±4 (the rest: no return).
+                        let r = 3.0 / a.cos();
+                        if a.cos() > 0.0 && (r * a.sin()).abs() < 4.0 { r as f32 } else { 0.0 }
+                    })
+                    .collect(),
+                ..Default::default()
+            };
+            let g = mapper.scan_geometry(&scan);
+            let field = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5);
+            let geometry = field.geometry;
+            let (_, seen, _) = field.with_unknown_mask(&g.seen);
+            let count = |x0: f64, x1: f64| {
+                let mut n = 0;
+                let mut x = x0;
+                while x <= x1 {
+                    let mut y = -1.0;
+                    while y <= 1.0 {
+                        n += geometry.cell_of(x, y).is_some_and(|(cx, cy)| seen[geometry.index(cx, cy)])
+                            as usize;
+                        y += resolution;
+                    }
+                    x += resolution;
+                }
+                n
+            };
+            let band = 2.0 * o.sigma;
+            let (front, behind) = (count(3.0 - band, 3.0 - resolution), count(3.0 + resolution, 3.0 + band));
+            assert!(
+                front as f64 >= least * behind as f64,
+                "at {resolution} m: {front} seen in front, {behind} behind"
+            );
+        }
     }
 
     /// The room's field (every wall seen from `at`), its coarse field, the scan from `at`, and
