@@ -394,11 +394,10 @@ impl Mapper {
     /// scan: the local map reuses it for as long as the scan is in it).
     ///
     /// Seen: the beams of used readings (as many as [`ray_step`] keeps), free space short of
-    /// the limit where the sensor said
-    /// "nothing within range" (the URG's error code 0); any other reading says nothing (one
-    /// not used would mark a wall's cells seen with no point on them, and a reading at the
-    /// maximum, CARMEN's 81.83 m, is only "no return": out of range, or a dark, shiny or
-    /// glass surface well within it). The walls between the beams' ends were seen too, and so,
+    /// the limit where the sensor said "nothing within range" (the URG's error code 0); any
+    /// other reading says nothing (one not used would mark a wall's cells seen with no point
+    /// on them, and a reading at the maximum, CARMEN's 81.83 m, is only "no return": out of
+    /// range, or a dark, shiny or glass surface well within it). The walls between the beams' ends were seen too, and so,
     /// as far as the field reaches, is the space just behind them: a point that lands there went
     /// through a wall and is scored as such (were it unknown, only the points short of a wall
     /// would count, and each would pull the scan onto the wall: forwards, approaching one).
