@@ -774,6 +774,25 @@ fn the_hard_intel_log_maps_at_fine_cells_too() {
 }
 
 #[test]
+fn the_last_pass_refines_the_intel_scans_against_their_neighbours() {
+    // Online, each scan was matched against the scans before it, where the graph had them
+    // then; against its neighbours both sides at their final poses it sits better: 0.059 m
+    // over the relations by default, 0.054 with the last pass.
+    let (Some(drift), Some(rel)) = (shared("intel-drift.clf.gz"), shared("intel.relations")) else {
+        return;
+    };
+    let (said, plain) = mapped_relations_error(&drift, &rel, &[]);
+    assert!(!said.contains("last pass"), "{said}");
+    let (said, polished) = mapped_relations_error(&drift, &rel, &["--polish"]);
+    let refined = number_after(&said, "last pass: ");
+    assert!(refined > 800.0, "most of the 909 key scans: {said}");
+    assert!(
+        polished < plain - 0.002 && polished < 0.057,
+        "{plain} m without, {polished} m with the last pass"
+    );
+}
+
+#[test]
 fn the_maps_cell_size_leaves_the_trajectory_as_it_is() {
     // The hard log matched on 3 cm or 10 cm cells bends (0.27 and 0.17 m over the relations
     // against 0.065 at 5 cm): a finer or coarser map must not mean a worse one.

@@ -131,6 +131,18 @@ pub struct MapperOptions {
     pub submap_travel: f64,
     /// The search window of a final closure: narrow, the map is consistent by then.
     pub final_window: Window,
+    /// When the graph is final, refine key scans against their neighbours' scans at the
+    /// optimised poses ([`Mapper::finish`]): each was matched against a map of the scans
+    /// before it only, as they were placed then. Off by default: it costs a field per key
+    /// scan (the Intel logs +50 %, dense logs +70 %) and gains on the sparse real logs only
+    /// (docs/BENCHMARKS.md).
+    pub polish: bool,
+    /// The neighbours each side a polished scan is refined against ...
+    pub polish_neighbours: usize,
+    /// ... at least this far apart along the path (metres), as are the scans polished (0:
+    /// every key scan, its nearest neighbours); the others take the corrections of the
+    /// polished scans about them.
+    pub polish_spacing: f64,
 }
 
 impl Default for MapperOptions {
@@ -172,6 +184,9 @@ impl Default for MapperOptions {
             final_closures: true,
             submap_travel: 8.0,
             final_window: Window { linear: 0.4, angular: 0.15 },
+            polish: false,
+            polish_neighbours: 4,
+            polish_spacing: 0.0,
         }
     }
 }
@@ -200,6 +215,8 @@ pub struct MapperStats {
     pub recoveries: usize,
     /// Key scans: those that joined the local map.
     pub key_scans: usize,
+    /// Key scans the last pass refined against their neighbours ([`Mapper::finish`]).
+    pub polished: usize,
     /// Graph optimisations run.
     pub optimizations: usize,
     /// Submaps the final search matched against.
@@ -905,6 +922,91 @@ impl Mapper {
         if self.options.final_closures && self.final_closures() > 0 {
             self.optimize_all(20);
         }
+        if self.options.polish {
+            self.polish();
+        }
+    }
+
+    /// The last pass: key scans [`polish_spacing`](MapperOptions::polish_spacing) apart,
+    /// each refined (Gauss–Newton, a weak prior, no search) against its
+    /// [`polish_neighbours`](MapperOptions::polish_neighbours) each side at their optimised
+    /// poses, the scans after it included (online, a scan was matched against those before it
+    /// only, where the graph had them then). A refinement that fits poorly or would move the
+    /// scan far (it is the graph's pose give or take centimetres) is dropped. The scans
+    /// between two polished ones take their corrections, interpolated by travel.
+    fn polish(&mut self) {
+        let o = self.options.clone();
+        let travel = |m: &Self, i: usize| m.nodes[m.keys[i]].travel;
+        // Which key scans (indices into `keys`) are polished.
+        let mut chosen = Vec::new();
+        let mut next = f64::MIN;
+        for i in 0..self.keys.len() {
+            if travel(self, i) >= next {
+                chosen.push(i);
+                next = travel(self, i) + o.polish_spacing;
+            }
+        }
+        // Each one's correction, in the world frame about the scan (dx, dy, dθ).
+        let mut corrections: Vec<(usize, [f64; 3])> = Vec::new();
+        for &c in &chosen {
+            let mut neighbours = Vec::new();
+            let (mut i, mut next) = (c, travel(self, c) - o.polish_spacing);
+            while i > 0 && neighbours.len() < o.polish_neighbours {
+                i -= 1;
+                if travel(self, i) <= next {
+                    neighbours.push(self.keys[i]);
+                    next = travel(self, i) - o.polish_spacing;
+                }
+            }
+            let before = neighbours.len();
+            let (mut i, mut next) = (c, travel(self, c) + o.polish_spacing);
+            while i + 1 < self.keys.len() && neighbours.len() - before < o.polish_neighbours {
+                i += 1;
+                if travel(self, i) >= next {
+                    neighbours.push(self.keys[i]);
+                    next = travel(self, i) + o.polish_spacing;
+                }
+            }
+            let k = self.keys[c];
+            let (map, seen) = self.world_map(&neighbours);
+            if map.len() < 50 || self.nodes[k].points.len() < 20 {
+                continue;
+            }
+            let field = LikelihoodField::new(&map, o.resolution, o.sigma, 1.0).with_unknown(&seen);
+            let (points, pose) = (&self.nodes[k].points, self.nodes[k].pose);
+            let m = refine(&field, points, pose, pose, weak_prior(points.len()), 20);
+            let d = [m.pose.x - pose.x, m.pose.y - pose.y, normalize_angle(m.pose.theta - pose.theta)];
+            if m.score >= POLISH_SCORE
+                && d[0].hypot(d[1]) <= POLISH_REACH.linear
+                && d[2].abs() <= POLISH_REACH.angular
+            {
+                corrections.push((k, d));
+            }
+        }
+        self.stats.polished = corrections.len();
+        if corrections.is_empty() {
+            return;
+        }
+        // Every scan: the corrections of the polished scans about it (by scan order),
+        // interpolated by travel; before the first and after the last, theirs.
+        let mut at = 0;
+        for i in 0..self.nodes.len() {
+            while at + 1 < corrections.len() && corrections[at + 1].0 <= i {
+                at += 1;
+            }
+            let (a, da) = corrections[at];
+            let d = match corrections.get(at + 1) {
+                Some(&(b, db)) if a < i => {
+                    let (ta, tb) = (self.nodes[a].travel, self.nodes[b].travel);
+                    let f =
+                        if tb > ta { ((self.nodes[i].travel - ta) / (tb - ta)).clamp(0.0, 1.0) } else { 0.0 };
+                    [da[0] + f * (db[0] - da[0]), da[1] + f * (db[1] - da[1]), da[2] + f * (db[2] - da[2])]
+                }
+                _ => da,
+            };
+            let p = &mut self.nodes[i].pose;
+            *p = Pose2::new(p.x + d[0], p.y + d[1], normalize_angle(p.theta + d[2]));
+        }
     }
 
     fn optimize_all(&mut self, iterations: usize) {
@@ -1160,6 +1262,13 @@ fn closure_search(
     }
     Ok((m.pose, closure_information(&h, found.spread, m.pose.theta)))
 }
+
+/// The least score a polished scan's refinement must have to be taken ([`Mapper::finish`]):
+/// the recovery's "fits well".
+const POLISH_SCORE: f64 = 0.8;
+
+/// The farthest a polish may move a scan from the graph's pose: it corrects centimetres.
+const POLISH_REACH: Window = Window { linear: 0.1, angular: 0.02 };
 
 /// How much lower than the correlative search's pose a closure's refinement may score and be
 /// kept: the refinement fits between cells, the score is taken at their centres, and a right

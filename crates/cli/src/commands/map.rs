@@ -76,6 +76,12 @@ pub struct MapArgs {
     /// missed)
     #[arg(long)]
     no_final_closures: bool,
+    /// A last pass once the graph is final: every key scan refined against its 4 neighbours
+    /// each side (the scans after it too) at their optimised poses. Better on sparse real logs
+    /// (the Intel logs 0.059 → 0.054 m over the relations), about as good on dense ones, and
+    /// it costs a field per key scan: half as long again (docs/BENCHMARKS.md)
+    #[arg(long)]
+    polish: bool,
     /// Also write DIR/timings.csv: the wall time each scan took, with the graph's size then
     /// (the curve of time per scan as the graph grows)
     #[arg(long)]
@@ -160,6 +166,7 @@ impl MapArgs {
             calibrate_odometry: !self.no_odometry_calibration,
             learn_odometry_noise: self.learn_odometry_noise,
             final_closures: !self.no_final_closures,
+            polish: self.polish,
             sigma: self.sigma,
             ..MapperOptions::default()
         };
@@ -190,10 +197,13 @@ impl MapArgs {
         }
         // The final search and optimisation take a while on long logs: say so.
         bar.set_style(ProgressStyle::with_template("{spinner} {msg}").expect("a valid template"));
-        bar.set_message(if mapper.options().final_closures {
-            "searching the submaps of other passes for closures, optimising the graph"
-        } else {
-            "optimising the graph"
+        bar.set_message(match (mapper.options().final_closures, mapper.options().polish) {
+            (true, false) => "searching the submaps of other passes for closures, optimising the graph",
+            (true, true) => {
+                "searching the submaps of other passes for closures, optimising the graph, refining each key scan"
+            }
+            (false, false) => "optimising the graph",
+            (false, true) => "optimising the graph, refining each key scan",
         });
         bar.enable_steady_tick(std::time::Duration::from_millis(120));
         mapper.finish();
@@ -249,6 +259,9 @@ impl MapArgs {
                 "final search against {} submaps: {} closures accepted, {} rejected",
                 s.submaps, s.final_accepted, s.final_rejected
             );
+        }
+        if mapper.options().polish {
+            println!("last pass: {} key scans refined against their neighbours", s.polished);
         }
         if mapper.options().calibrate_odometry {
             let c = mapper.calibration();
