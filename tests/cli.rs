@@ -749,28 +749,21 @@ fn mapped_relations_error(log: &str, relations: &str, args: &[&str]) -> (String,
 }
 
 #[test]
-fn the_hard_intel_log_maps_at_coarse_cells_too() {
-    // Its odometry misses turns on the spot by up to 55 degrees; the recovery finds them by a
-    // score threshold, which 10 cm cells had put out of reach (a right match scores about a
-    // tenth less there unless scores are scaled to the cell size): 2.95 m, then 0.15; and
-    // asked for 50 points, which a small room's walls are not at 10 cm cells: now 0.063.
+fn the_hard_intel_log_maps_at_coarse_and_fine_cells_too() {
+    // At 10 cm: its odometry misses turns on the spot by up to 55 degrees; the recovery finds
+    // them by a score threshold, which 10 cm cells had put out of reach (a right match scores
+    // about a tenth less there unless scores are scaled to the cell size): 2.95 m, then 0.15;
+    // and asked for 50 points, which a small room's walls are not at 10 cm cells: now 0.063.
+    // At 3 cm it bent (0.27 m over the relations): its 1° beams, every other one marked as a
+    // ray, left most cells in front of a wall unseen and the wall known only behind. Every
+    // beam now: 0.066.
     let (Some(hard), Some(rel)) = (shared("intel-drift-hard.clf.gz"), shared("intel.relations")) else {
         return;
     };
-    let (_, mean) = mapped_relations_error(&hard, &rel, &["--match-resolution", "0.1"]);
-    assert!(mean < 0.3, "mean translational error {mean} m over the relations");
-}
-
-#[test]
-fn the_hard_intel_log_maps_at_fine_cells_too() {
-    // Matched on 3 cm cells it bent (0.27 m over the relations): its 1° beams, every other one
-    // marked as a ray, left most cells in front of a wall unseen and the wall known only
-    // behind. Every beam now: 0.066.
-    let (Some(hard), Some(rel)) = (shared("intel-drift-hard.clf.gz"), shared("intel.relations")) else {
-        return;
-    };
-    let (_, mean) = mapped_relations_error(&hard, &rel, &["--match-resolution", "0.03"]);
-    assert!(mean < 0.1, "mean translational error {mean} m over the relations");
+    for (cells, most) in [("0.1", 0.3), ("0.03", 0.1)] {
+        let (_, mean) = mapped_relations_error(&hard, &rel, &["--match-resolution", cells]);
+        assert!(mean < most, "at {cells} m: mean translational error {mean} m over the relations");
+    }
 }
 
 #[test]
