@@ -968,8 +968,11 @@ impl Mapper {
                 }
             }
             let k = self.keys[c];
+            if self.nodes[k].points.len() < 20 {
+                continue;
+            }
             let (map, seen) = self.world_map(&neighbours);
-            if map.len() < 50 || self.nodes[k].points.len() < 20 {
+            if map.len() < 50 {
                 continue;
             }
             let field = LikelihoodField::new(&map, o.resolution, o.sigma, 1.0).with_unknown(&seen);
