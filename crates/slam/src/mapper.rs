@@ -763,34 +763,10 @@ impl Mapper {
             return;
         }
         let spacing = o.loop_map_travel / o.loop_map_scans.max(1) as f64;
-        let travel_at = |i: usize| self.nodes[self.keys[i]].travel;
-        let centre = travel_at(at);
-        let mut keys = vec![self.keys[at]];
-        let (mut next, mut i) = (centre - spacing, at);
-        while i > 0 && keys.len() <= o.loop_map_scans {
-            i -= 1;
-            let t = travel_at(i);
-            if t < centre - o.loop_map_travel {
-                break;
-            }
-            if t <= next {
-                keys.push(self.keys[i]);
-                next = t - spacing;
-            }
-        }
-        keys.reverse();
-        let (mut next, mut i, before) = (centre + spacing, at, keys.len());
-        while i + 1 < end && keys.len() - before < o.loop_map_scans {
-            i += 1;
-            let t = travel_at(i);
-            if t > centre + o.loop_map_travel {
-                break;
-            }
-            if t >= next {
-                keys.push(self.keys[i]);
-                next = t + spacing;
-            }
-        }
+        let (before, after) = self.keys_about(at, end, o.loop_map_scans, spacing, o.loop_map_travel);
+        let mut keys: Vec<usize> = before.into_iter().rev().collect();
+        keys.push(self.keys[at]);
+        keys.extend(after);
         let keys = &keys[..];
         let (map, seen) = self.world_map(keys);
         if map.len() < 50 {
@@ -927,6 +903,47 @@ impl Mapper {
         }
     }
 
+    /// Key scans about `keys[at]` along the path, itself left out: up to `each_side` before it
+    /// and as many after it (before `keys[end]`), each at least `spacing` of travel on from
+    /// the last taken and within `reach` of `keys[at]`'s; nearest first on each side.
+    fn keys_about(
+        &self,
+        at: usize,
+        end: usize,
+        each_side: usize,
+        spacing: f64,
+        reach: f64,
+    ) -> (Vec<usize>, Vec<usize>) {
+        let travel_at = |i: usize| self.nodes[self.keys[i]].travel;
+        let centre = travel_at(at);
+        let (mut before, mut after) = (Vec::new(), Vec::new());
+        let (mut next, mut i) = (centre - spacing, at);
+        while i > 0 && before.len() < each_side {
+            i -= 1;
+            let t = travel_at(i);
+            if t < centre - reach {
+                break;
+            }
+            if t <= next {
+                before.push(self.keys[i]);
+                next = t - spacing;
+            }
+        }
+        let (mut next, mut i) = (centre + spacing, at);
+        while i + 1 < end && after.len() < each_side {
+            i += 1;
+            let t = travel_at(i);
+            if t > centre + reach {
+                break;
+            }
+            if t >= next {
+                after.push(self.keys[i]);
+                next = t + spacing;
+            }
+        }
+        (before, after)
+    }
+
     /// The last pass: key scans [`polish_spacing`](MapperOptions::polish_spacing) apart,
     /// each refined (Gauss–Newton, a weak prior, no search) against its
     /// [`polish_neighbours`](MapperOptions::polish_neighbours) each side at their optimised
@@ -936,37 +953,22 @@ impl Mapper {
     /// between two polished ones take their corrections, interpolated by travel.
     fn polish(&mut self) {
         let o = self.options.clone();
-        let travel = |m: &Self, i: usize| m.nodes[m.keys[i]].travel;
         // Which key scans (indices into `keys`) are polished.
         let mut chosen = Vec::new();
         let mut next = f64::MIN;
-        for i in 0..self.keys.len() {
-            if travel(self, i) >= next {
+        for (i, &k) in self.keys.iter().enumerate() {
+            let travel = self.nodes[k].travel;
+            if travel >= next {
                 chosen.push(i);
-                next = travel(self, i) + o.polish_spacing;
+                next = travel + o.polish_spacing;
             }
         }
         // Each one's correction, in the world frame about the scan (dx, dy, dθ).
         let mut corrections: Vec<(usize, [f64; 3])> = Vec::new();
         for &c in &chosen {
-            let mut neighbours = Vec::new();
-            let (mut i, mut next) = (c, travel(self, c) - o.polish_spacing);
-            while i > 0 && neighbours.len() < o.polish_neighbours {
-                i -= 1;
-                if travel(self, i) <= next {
-                    neighbours.push(self.keys[i]);
-                    next = travel(self, i) - o.polish_spacing;
-                }
-            }
-            let before = neighbours.len();
-            let (mut i, mut next) = (c, travel(self, c) + o.polish_spacing);
-            while i + 1 < self.keys.len() && neighbours.len() - before < o.polish_neighbours {
-                i += 1;
-                if travel(self, i) >= next {
-                    neighbours.push(self.keys[i]);
-                    next = travel(self, i) + o.polish_spacing;
-                }
-            }
+            let (mut neighbours, after) =
+                self.keys_about(c, self.keys.len(), o.polish_neighbours, o.polish_spacing, f64::INFINITY);
+            neighbours.extend(after);
             let k = self.keys[c];
             if self.nodes[k].points.len() < 20 {
                 continue;
