@@ -197,14 +197,15 @@ impl MapArgs {
         }
         // The final search and optimisation take a while on long logs: say so.
         bar.set_style(ProgressStyle::with_template("{spinner} {msg}").expect("a valid template"));
-        bar.set_message(match (mapper.options().final_closures, mapper.options().polish) {
-            (true, false) => "searching the submaps of other passes for closures, optimising the graph",
-            (true, true) => {
-                "searching the submaps of other passes for closures, optimising the graph, refining each key scan"
-            }
-            (false, false) => "optimising the graph",
-            (false, true) => "optimising the graph, refining each key scan",
+        let mut doing = String::from(if mapper.options().final_closures {
+            "searching the submaps of other passes for closures, optimising the graph"
+        } else {
+            "optimising the graph"
         });
+        if mapper.options().polish {
+            doing.push_str(", refining each key scan");
+        }
+        bar.set_message(doing);
         bar.enable_steady_tick(std::time::Duration::from_millis(120));
         mapper.finish();
         bar.finish_and_clear();
