@@ -394,8 +394,9 @@ fn sim_with_the_sick_records_its_beams_and_rate_and_maps() {
 #[test]
 fn perfect_odometry_is_the_truth_and_the_default_one_is_a_percent_long() {
     let dir = tempfile::tempdir().unwrap();
-    // The path's length over 3 m stretches, in per cent, and the ATE, of the log's odometry.
-    let odometry = |name: &str, extra: &[&str]| -> (f64, f64) {
+    // The path's length over 3 m stretches, in per cent, the ATE and the relative error over
+    // 10 m of travel, of the log's odometry.
+    let odometry = |name: &str, extra: &[&str]| -> (f64, f64, f64) {
         let log = dir.path().join(format!("{name}.mcap")).display().to_string();
         let mut args = vec!["sim", "seed-test3", "-o", &log, "--duration", "60", "-q"];
         args.extend_from_slice(extra);
@@ -403,13 +404,16 @@ fn perfect_odometry_is_the_truth_and_the_default_one_is_a_percent_long() {
         let tum = dir.path().join(format!("{name}.tum")).display().to_string();
         ok(&["convert", &log, &tum, "--pose-topic", "/odom"]);
         let (out, _) = ok(&["eval", "truth", &log, &tum]);
-        (number_after(&out, "ATE RMSE "), number_after(&out, " m ("))
+        let relative = number_after(&out, "relative error over 10 m of travel: ");
+        (number_after(&out, "ATE RMSE "), number_after(&out, " m ("), relative)
     };
-    let (rmse, percent) = odometry("perfect", &["--perfect-odometry"]);
-    assert!(rmse < 0.005 && percent.abs() < 0.05, "ATE {rmse} m, path {percent} %");
-    // The simulated Create's wheels measure 1 % long (and drift besides).
-    let (rmse, percent) = odometry("drifting", &[]);
+    let (rmse, percent, relative) = odometry("perfect", &["--perfect-odometry"]);
+    assert!(rmse < 0.005 && percent.abs() < 0.05 && relative < 0.005, "ATE {rmse} m, path {percent} %");
+    // The simulated Create's wheels measure 1 % long (and drift besides): 10 cm in 10 m at
+    // least.
+    let (rmse, percent, relative) = odometry("drifting", &[]);
     assert!(rmse > 0.02 && (percent - 1.0).abs() < 0.3, "ATE {rmse} m, path {percent} %");
+    assert!(relative > 0.1, "{relative} m over 10 m");
 }
 
 #[test]

@@ -7,6 +7,8 @@
 //!   to relation times by the nearest timestamp within a tolerance. The numbers are those of
 //!   `tools/relations_metric.py`.
 //! - The absolute trajectory error against a ground truth after the best rigid alignment.
+//! - The relative error against a ground truth: the relations metric over relations made from
+//!   the truth, each pose to the first a given distance of true travel on.
 
 use rfidbot_msgs::Pose2;
 use std::f64::consts::PI;
@@ -258,6 +260,44 @@ pub fn absolute_error(truth: &[Stamped], estimate: &[Stamped], tolerance: f64) -
     Some(TrajectoryError { matched: pairs.len(), rmse: (sq / n).sqrt(), max, heading_mean_deg: heading / n })
 }
 
+/// The relations metric ([`relations`]) of `estimate` over relations made from `truth`: each
+/// estimate pose matched in time within `tolerance` (in time order) to the first matched one
+/// at least `distance` metres of true travel on. What the absolute error hides: a trajectory
+/// right on the whole but jittering from scan to scan (or locally right and bent on the whole).
+/// By travel, not by scan: a log of a scan a second and one of ten a second compare alike.
+/// `None` when no pose is `distance` from another.
+pub fn relative_error(
+    truth: &[Stamped],
+    estimate: &[Stamped],
+    tolerance: f64,
+    distance: f64,
+) -> Option<RelationsScore> {
+    let mut ordered = estimate.to_vec();
+    ordered.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let matched: Vec<(f64, Xyt)> =
+        ordered.iter().filter_map(|e| lookup(truth, e.0, tolerance).map(|t| (e.0, t))).collect();
+    // True travel up to each matched pose.
+    let mut travel = vec![0.0; matched.len()];
+    for i in 1..matched.len() {
+        let (a, b) = (matched[i - 1].1, matched[i].1);
+        travel[i] = travel[i - 1] + (b.0 - a.0).hypot(b.1 - a.1);
+    }
+    let mut rels: Vec<Relation> = Vec::new();
+    let mut j = 0;
+    for i in 0..matched.len() {
+        j = j.max(i + 1);
+        while j < matched.len() && travel[j] - travel[i] < distance {
+            j += 1;
+        }
+        let Some(&(tj, b)) = matched.get(j) else { break };
+        let (ti, a) = matched[i];
+        let (c, s) = (a.2.cos(), a.2.sin());
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        rels.push((ti, tj, c * dx + s * dy, -s * dx + c * dy, wrap(b.2 - a.2)));
+    }
+    (!rels.is_empty()).then(|| relations(&rels, &ordered, tolerance))
+}
+
 /// How long the estimate makes the path, window by window: the path is cut into stretches of
 /// at least `window` metres of true travel, and each stretch's chord (start to end) is taken in
 /// the estimate and in the truth. Chords, not the sums of steps: a pose's own error lengthens
@@ -372,6 +412,34 @@ mod tests {
         );
         assert!(parse_relations("r", "FLASER 1 2 0 0 0 0 0 0.5\n").is_ok());
         assert!(parse_tum("t", "# c\n1 0 0 0 0 0 0 1\nx\n").unwrap_err().starts_with("t:3:"));
+    }
+
+    #[test]
+    fn the_relative_error_sees_jitter_and_not_a_rigid_offset() {
+        // Along a 20 m line, a pose every 5 cm.
+        let truth: Vec<Stamped> = (0..400).map(|i| (i as f64 * 0.1, i as f64 * 0.05, 0.0, 0.0)).collect();
+        let (s, c) = 0.7f64.sin_cos();
+        let moved: Vec<Stamped> = truth
+            .iter()
+            .map(|p| (p.0, c * p.1 - s * p.2 + 5.0, s * p.1 + c * p.2 - 2.0, p.3 + 0.7))
+            .collect();
+        let r = relative_error(&truth, &moved, 0.01, 1.0).unwrap();
+        assert_eq!(r.matched, 380, "every pose but the last metre's");
+        assert!(r.trans.mean < 1e-9 && r.rot.mean < 1e-6, "{r:?}");
+        // Every other pose 2 cm to the side: a relation over 21 steps (1.05 m) joins one of
+        // them to one of the others, 2 cm off.
+        let jitter: Vec<Stamped> =
+            truth.iter().enumerate().map(|(i, p)| (p.0, p.1, p.2 + 0.02 * (i % 2) as f64, p.3)).collect();
+        let r = relative_error(&truth, &jitter, 0.01, 1.02).unwrap();
+        assert_eq!(r.matched, 379);
+        assert!((r.trans.mean - 0.02).abs() < 1e-9, "{r:?}");
+        // Its absolute error after alignment is half that: the offset's mean is taken out.
+        let a = absolute_error(&truth, &jitter, 0.01).unwrap();
+        assert!((a.rmse - 0.01).abs() < 1e-4, "{a:?}");
+        // Too short a drive, or nothing matched in time: no figure.
+        assert_eq!(relative_error(&truth[..10], &truth[..10], 0.01, 1.0), None);
+        let later: Vec<Stamped> = truth.iter().map(|p| (p.0 + 1000.0, p.1, p.2, p.3)).collect();
+        assert_eq!(relative_error(&truth, &later, 0.01, 1.0), None);
     }
 
     #[test]

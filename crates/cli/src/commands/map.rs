@@ -474,8 +474,10 @@ impl EvalRelationsArgs {
 }
 
 /// The absolute trajectory error against a simulated run's ground truth, after the best rigid
-/// alignment: RMSE and max; and the path's length, stretch by stretch (3 m chords of the true
-/// path in both), which tells a map shrunk or stretched along the way from one merely bent.
+/// alignment: RMSE and max; the relative error over 1 m and 10 m of true travel (the relations
+/// metric, each pose related to the first that far on), which tells a trajectory jittering
+/// from scan to scan from one merely bent; and the path's length, stretch by stretch (3 m
+/// chords of the true path in both), which tells a map shrunk or stretched along the way.
 ///
 /// Example:
 ///   rfidbot eval truth loop.mcap map/trajectory.tum
@@ -496,6 +498,9 @@ pub struct EvalTruthArgs {
 /// The stretches of path `eval truth` measures the path's length over, metres.
 const PATH_STRETCH: f64 = 3.0;
 
+/// The travel `eval truth`'s relative errors are over, metres.
+const RELATIVE_TRAVEL: [f64; 2] = [1.0, 10.0];
+
 impl EvalTruthArgs {
     pub fn run(self) -> Result<()> {
         let (log, _) = read_topics(&self.log, &self.read, &[topics::GROUND_TRUTH_POSE])?;
@@ -515,6 +520,14 @@ impl EvalTruthArgs {
             "ATE RMSE {:.4} m, max {:.4} m, mean heading error {:.3} deg",
             e.rmse, e.max, e.heading_mean_deg
         );
+        for distance in RELATIVE_TRAVEL {
+            if let Some(r) = eval::relative_error(&truth, &est, self.tolerance, distance) {
+                println!(
+                    "relative error over {distance} m of travel: {:.4} +- {:.4} m, {:.3} +- {:.3} deg ({} pairs)",
+                    r.trans.mean, r.trans.std, r.rot.mean, r.rot.std, r.matched
+                );
+            }
+        }
         if let Some(p) = eval::path_scale(&truth, &est, self.tolerance, PATH_STRETCH) {
             let percent = 100.0 * (p.ratio() - 1.0);
             // As printed: within ±0.005 % it is as long.
