@@ -134,8 +134,8 @@ pub struct MapperOptions {
     /// When the graph is final, refine key scans against their neighbours' scans at the
     /// optimised poses ([`Mapper::finish`]): each was matched against a map of the scans
     /// before it only, as they were placed then. Off by default: it costs a field per key
-    /// scan (the Intel logs +50 %, dense logs +70 %) and gains on the sparse real logs only
-    /// (docs/BENCHMARKS.md).
+    /// scan (the Intel logs +50 %, dense logs +70 %) and gains on the Intel logs only; on
+    /// dense logs, and sparse ones of corridors, neighbouring scans jitter (docs/BENCHMARKS.md).
     pub polish: bool,
     /// The neighbours each side a polished scan is refined against ...
     pub polish_neighbours: usize,
@@ -977,13 +977,22 @@ impl Mapper {
             if map.len() < 50 {
                 continue;
             }
-            let field = LikelihoodField::new(&map, o.resolution, o.sigma, 1.0).with_unknown(&seen);
             let (points, pose) = (&self.nodes[k].points, self.nodes[k].pose);
+            // Only where the scan can land (the neighbours' maps reach far beyond it): the
+            // whole field's cells there.
+            let field = match landing(points, pose, POLISH_REACH) {
+                Some(keep) => LikelihoodField::cropped(&map, o.resolution, o.sigma, 1.0, keep),
+                None => LikelihoodField::new(&map, o.resolution, o.sigma, 1.0),
+            }
+            .with_unknown(&seen);
             let m = refine(&field, points, pose, pose, weak_prior(points.len()), 20);
             let d = [m.pose.x - pose.x, m.pose.y - pose.y, normalize_angle(m.pose.theta - pose.theta)];
+            // With a weak prior the refinement slides freely along what the scan does not
+            // pin (a corridor): there the graph's pose, held by the odometry, stays.
             if m.score >= POLISH_SCORE
                 && d[0].hypot(d[1]) <= POLISH_REACH.linear
                 && d[2].abs() <= POLISH_REACH.angular
+                && translation_conditioning(&hessian(&field, points, m.pose)) >= POLISH_CONDITIONING
             {
                 corrections.push((k, d));
             }
@@ -1271,6 +1280,10 @@ fn closure_search(
 /// The least score a polished scan's refinement must have to be taken ([`Mapper::finish`]):
 /// the recovery's "fits well".
 const POLISH_SCORE: f64 = 0.8;
+
+/// The least [`translation_conditioning`] of a polished scan's refinement ([`Mapper::finish`]):
+/// its weakest direction pinned at least a tenth as firmly as its strongest.
+const POLISH_CONDITIONING: f64 = 0.1;
 
 /// The farthest a polish may move a scan from the graph's pose: it corrects centimetres.
 const POLISH_REACH: Window = Window { linear: 0.1, angular: 0.02 };

@@ -265,3 +265,28 @@ fn a_loop_the_online_search_missed_is_closed_at_the_end() {
         open.rmse
     );
 }
+
+/// The last pass refines each key scan with a weak prior: along a corridor, which the scan
+/// does not pin, it would slide by noise, neighbouring scans a little apart each (here scans
+/// 2 s apart, as the Intel logs'). Refinements that pin one direction only are left out:
+/// the relative error over 1 m grows by a fifth (0.0139 → 0.0166 m), not by three fifths as
+/// it did (0.0224). (The pass is for logs like the Intel ones, where it gains; not the
+/// default.)
+#[test]
+fn the_last_pass_leaves_corridor_scans_where_the_odometry_holds_them() {
+    let records = first_seconds(lap_of_seed_test3(), 300.0);
+    let relative = |polish: bool| {
+        let options = MapperOptions { polish, ..MapperOptions::default() };
+        let (mapper, truth, _) = map_options(&records, 20, false, |_, p| p, options);
+        let est: Vec<Stamped> =
+            mapper.nodes().iter().map(|n| (n.time.as_secs_f64(), n.pose.x, n.pose.y, n.pose.theta)).collect();
+        (
+            rfidbot_slam::eval::relative_error(&truth, &est, 0.001, 1.0).unwrap().trans.mean,
+            mapper.stats().polished,
+        )
+    };
+    let ((plain, _), (polished, refined)) = (relative(false), relative(true));
+    println!("relative error over 1 m: {plain:.4} m, {polished:.4} m with the last pass ({refined} refined)");
+    assert!(refined > 0);
+    assert!(polished < 1.3 * plain, "{plain} m without, {polished} m with the last pass");
+}

@@ -77,9 +77,11 @@ pub struct MapArgs {
     #[arg(long)]
     no_final_closures: bool,
     /// A last pass once the graph is final: every key scan refined against its 4 neighbours
-    /// each side (the scans after it too) at their optimised poses. Better on sparse real logs
-    /// (the Intel logs 0.059 → 0.054 m over the relations), about as good on dense ones, and
-    /// it costs a field per key scan: half as long again (docs/BENCHMARKS.md)
+    /// each side (the scans after it too) at their optimised poses, where the scan pins every
+    /// direction. Better on the Intel logs (0.059 → 0.055 m over the relations); on dense logs,
+    /// and on sparse ones of long corridors, neighbouring scans jitter (the relative error over
+    /// 1 m of travel up by a tenth to a third), and it costs a field per key scan: half as long
+    /// again (docs/BENCHMARKS.md)
     #[arg(long)]
     polish: bool,
     /// Also write DIR/timings.csv: the wall time each scan took, with the graph's size then
