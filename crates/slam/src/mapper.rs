@@ -143,6 +143,9 @@ pub struct MapperOptions {
     /// every key scan, its nearest neighbours); the others take the corrections of the
     /// polished scans about them.
     pub polish_spacing: f64,
+    /// Rounds of the last pass: each refines against the neighbours where the round before
+    /// left them.
+    pub polish_rounds: usize,
 }
 
 impl Default for MapperOptions {
@@ -187,6 +190,7 @@ impl Default for MapperOptions {
             polish: false,
             polish_neighbours: 4,
             polish_spacing: 0.0,
+            polish_rounds: 2,
         }
     }
 }
@@ -215,7 +219,8 @@ pub struct MapperStats {
     pub recoveries: usize,
     /// Key scans: those that joined the local map.
     pub key_scans: usize,
-    /// Key scans the last pass refined against their neighbours ([`Mapper::finish`]).
+    /// Key scans the last pass's last round refined against their neighbours
+    /// ([`Mapper::finish`]).
     pub polished: usize,
     /// Graph optimisations run.
     pub optimizations: usize,
@@ -899,7 +904,9 @@ impl Mapper {
             self.optimize_all(20);
         }
         if self.options.polish {
-            self.polish();
+            for _ in 0..self.options.polish_rounds {
+                self.polish();
+            }
         }
     }
 
@@ -944,7 +951,7 @@ impl Mapper {
         (before, after)
     }
 
-    /// The last pass: key scans [`polish_spacing`](MapperOptions::polish_spacing) apart,
+    /// A round of the last pass: key scans [`polish_spacing`](MapperOptions::polish_spacing) apart,
     /// each refined (Gauss–Newton, a weak prior, no search) against its
     /// [`polish_neighbours`](MapperOptions::polish_neighbours) each side at their optimised
     /// poses, the scans after it included (online, a scan was matched against those before it

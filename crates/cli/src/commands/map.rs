@@ -78,10 +78,11 @@ pub struct MapArgs {
     no_final_closures: bool,
     /// A last pass once the graph is final: every key scan refined against its 4 neighbours
     /// each side (the scans after it too) at their optimised poses, where the scan pins every
-    /// direction. Better on the Intel logs (0.059 → 0.055 m over the relations); on dense logs,
-    /// and on sparse ones of long corridors, neighbouring scans jitter (the relative error over
-    /// 1 m of travel up by a tenth to a third), and it costs a field per key scan: half as long
-    /// again (docs/BENCHMARKS.md)
+    /// direction; twice, the second round against the first's poses. Better on the Intel logs
+    /// (0.059 → 0.053 m over the relations); on dense logs, and on sparse ones of long
+    /// corridors, neighbouring scans jitter (the relative error over 1 m of travel up by a
+    /// tenth to a third), and it costs two fields per key scan: twice as long on the Intel
+    /// logs (docs/BENCHMARKS.md)
     #[arg(long)]
     polish: bool,
     /// Also write DIR/timings.csv: the wall time each scan took, with the graph's size then
@@ -264,7 +265,11 @@ impl MapArgs {
             );
         }
         if mapper.options().polish {
-            println!("last pass: {} key scans refined against their neighbours", s.polished);
+            println!(
+                "last pass: {} key scans refined against their neighbours (the last of {} rounds)",
+                s.polished,
+                mapper.options().polish_rounds
+            );
         }
         if mapper.options().calibrate_odometry {
             let c = mapper.calibration();
