@@ -995,11 +995,15 @@ impl Mapper {
             let m = refine(&field, points, pose, pose, weak_prior(points.len()), 20);
             let d = [m.pose.x - pose.x, m.pose.y - pose.y, normalize_angle(m.pose.theta - pose.theta)];
             // With a weak prior the refinement slides freely along what the scan does not
-            // pin (a corridor): there the graph's pose, held by the odometry, stays.
+            // pin (a corridor, a few points through glass): there the graph's pose, held by
+            // the odometry, stays.
+            let h = hessian(&field, points, m.pose);
+            let weakest = h.fixed_view::<2, 2>(0, 0).symmetric_eigenvalues().min() * 10.0;
             if m.score >= POLISH_SCORE
                 && d[0].hypot(d[1]) <= POLISH_REACH.linear
                 && d[2].abs() <= POLISH_REACH.angular
-                && translation_conditioning(&hessian(&field, points, m.pose)) >= POLISH_CONDITIONING
+                && translation_conditioning(&h) >= POLISH_CONDITIONING
+                && weakest >= POLISH_PIN.powi(-2)
             {
                 corrections.push((k, d));
             }
@@ -1291,6 +1295,11 @@ const POLISH_SCORE: f64 = 0.8;
 /// The least [`translation_conditioning`] of a polished scan's refinement ([`Mapper::finish`]):
 /// its weakest direction pinned at least a tenth as firmly as its strongest.
 const POLISH_CONDITIONING: f64 = 0.1;
+
+/// The weakest standard deviation a polished scan's refinement may have in position (its
+/// Hessian in the units of the graph's information, [`odometry_information`]), metres: half
+/// of what the pass may move it.
+const POLISH_PIN: f64 = 0.05;
 
 /// The farthest a polish may move a scan from the graph's pose: it corrects centimetres.
 const POLISH_REACH: Window = Window { linear: 0.1, angular: 0.02 };

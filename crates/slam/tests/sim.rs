@@ -267,11 +267,11 @@ fn a_loop_the_online_search_missed_is_closed_at_the_end() {
 }
 
 /// The last pass refines each key scan with a weak prior: along a corridor, which the scan
-/// does not pin, it would slide by noise, neighbouring scans a little apart each (here scans
-/// 2 s apart, as the Intel logs'). Refinements that pin one direction only are left out:
-/// the relative error over 1 m grows by a third after the pass's two rounds (0.0139 → 0.0190
-/// m; one round 0.0166), not by two thirds as it did (0.0235; one round 0.0224). (The pass is
-/// for logs like the Intel ones, where it gains; not the default.)
+/// does not pin, or through the glass walkway, where it sees a few points, it would slide by
+/// noise, neighbouring scans a little apart each (here scans 2 s apart, as the Intel logs').
+/// Refinements that pin a direction poorly, relatively or absolutely, are left out: the
+/// relative error over 1 m falls (0.0139 → 0.0128 m) where it grew by two thirds (0.0235;
+/// 0.0190 with the relative gate alone).
 #[test]
 fn the_last_pass_leaves_corridor_scans_where_the_odometry_holds_them() {
     let records = first_seconds(lap_of_seed_test3(), 300.0);
@@ -288,5 +288,5 @@ fn the_last_pass_leaves_corridor_scans_where_the_odometry_holds_them() {
     let ((plain, _), (polished, refined)) = (relative(false), relative(true));
     println!("relative error over 1 m: {plain:.4} m, {polished:.4} m with the last pass ({refined} refined)");
     assert!(refined > 0);
-    assert!(polished < 1.5 * plain, "{plain} m without, {polished} m with the last pass");
+    assert!(polished < plain, "{plain} m without, {polished} m with the last pass");
 }
