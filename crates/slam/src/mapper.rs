@@ -134,7 +134,7 @@ pub struct MapperOptions {
     /// When the graph is final, refine key scans against their neighbours' scans at the
     /// optimised poses ([`Mapper::finish`]): each was matched against a map of the scans
     /// before it only, as they were placed then. Off by default: it costs a field per key
-    /// scan (the Intel logs +50 %, dense logs +70 %) and gains on the Intel logs only; on
+    /// scan and round (two rounds: about twice the time) and gains on the Intel logs only; on
     /// dense logs, and sparse ones of corridors, neighbouring scans jitter (docs/BENCHMARKS.md).
     pub polish: bool,
     /// The neighbours each side a polished scan is refined against ...
@@ -997,13 +997,12 @@ impl Mapper {
             // With a weak prior the refinement slides freely along what the scan does not
             // pin (a corridor, a few points through glass): there the graph's pose, held by
             // the odometry, stays.
-            let h = hessian(&field, points, m.pose);
-            let weakest = h.fixed_view::<2, 2>(0, 0).symmetric_eigenvalues().min() * 10.0;
+            let (weakest, strongest) = translation_information(&hessian(&field, points, m.pose));
             if m.score >= POLISH_SCORE
                 && d[0].hypot(d[1]) <= POLISH_REACH.linear
                 && d[2].abs() <= POLISH_REACH.angular
-                && translation_conditioning(&h) >= POLISH_CONDITIONING
-                && weakest >= POLISH_PIN.powi(-2)
+                && weakest >= POLISH_CONDITIONING * strongest
+                && weakest * 10.0 >= POLISH_PIN.powi(-2)
             {
                 corrections.push((k, d));
             }
@@ -1384,10 +1383,17 @@ fn recover(
 /// The ratio of the smallest to the largest eigenvalue of the translational (x, y) block of a
 /// match's Hessian: 1 when the scan pins every direction alike, near 0 along a corridor.
 fn translation_conditioning(h: &nalgebra::Matrix3<f64>) -> f64 {
+    let (weakest, strongest) = translation_information(h);
+    if strongest > 0.0 { weakest / strongest } else { 0.0 }
+}
+
+/// The smallest and the largest eigenvalue of the translational (x, y) block of a match's
+/// Hessian: how firmly the scan pins its weakest and its strongest direction.
+fn translation_information(h: &nalgebra::Matrix3<f64>) -> (f64, f64) {
     let (a, b, c) = (h[(0, 0)], h[(1, 1)], h[(0, 1)]);
     let half = (a + b) / 2.0;
     let root = ((a - b).powi(2) / 4.0 + c * c).sqrt();
-    if half + root > 0.0 { (half - root) / (half + root) } else { 0.0 }
+    (half - root, half + root)
 }
 
 #[cfg(test)]
