@@ -414,6 +414,42 @@ mod tests {
         assert!(parse_tum("t", "# c\n1 0 0 0 0 0 0 1\nx\n").unwrap_err().starts_with("t:3:"));
     }
 
+    proptest::proptest! {
+        #[test]
+        fn the_relative_error_of_a_moved_copy_is_nothing(
+            steps in proptest::collection::vec((0.0f64..0.5, -0.3f64..0.3), 2..80),
+            (tx, ty, rot) in (-50.0f64..50.0, -50.0f64..50.0, -3.0f64..3.0),
+            distance in 0.1f64..5.0,
+        ) {
+            let mut truth: Vec<Stamped> = vec![(0.0, 0.0, 0.0, 0.0)];
+            for (i, (forward, turn)) in steps.iter().enumerate() {
+                let p = truth[i];
+                let yaw = wrap(p.3 + turn);
+                truth.push(((i + 1) as f64, p.1 + forward * yaw.cos(), p.2 + forward * yaw.sin(), yaw));
+            }
+            let (s, c) = rot.sin_cos();
+            let moved: Vec<Stamped> =
+                truth.iter().map(|p| (p.0, c * p.1 - s * p.2 + tx, s * p.1 + c * p.2 + ty, wrap(p.3 + rot))).collect();
+            if let Some(r) = relative_error(&truth, &moved, 0.01, distance) {
+                proptest::prop_assert!(r.matched > 0 && r.trans.mean < 1e-6 && r.rot.mean < 1e-6, "{:?}", r);
+            }
+        }
+
+        #[test]
+        fn the_relative_error_of_anything_is_a_figure_or_none(
+            truth in proptest::collection::vec(proptest::array::uniform4(proptest::num::f64::ANY), 0..40),
+            estimate in proptest::collection::vec(proptest::array::uniform4(proptest::num::f64::ANY), 0..40),
+            distance in proptest::num::f64::ANY,
+        ) {
+            let stamped = |v: &[[f64; 4]]| -> Vec<Stamped> {
+                let mut out: Vec<Stamped> = v.iter().map(|a| (a[0], a[1], a[2], a[3])).collect();
+                out.sort_by(|a, b| a.0.total_cmp(&b.0));
+                out
+            };
+            let _ = relative_error(&stamped(&truth), &stamped(&estimate), 0.01, distance);
+        }
+    }
+
     #[test]
     fn the_relative_error_sees_jitter_and_not_a_rigid_offset() {
         // Along a 20 m line, a pose every 5 cm.

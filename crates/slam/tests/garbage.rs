@@ -1,6 +1,6 @@
 //! The mapper fed garbage: readings of every kind (NaN, infinite, negative, beyond the sensor's
-//! range), scans of any size and geometry, odometry that jumps or is not a number. It must
-//! never panic, and its poses must stay finite.
+//! range), scans of any size and geometry, odometry that jumps or is not a number, with and
+//! without the last pass. It must never panic, and its poses must stay finite.
 
 use proptest::prelude::*;
 use rfidbot_msgs::{LaserScan, Pose2, Time};
@@ -70,9 +70,10 @@ proptest! {
 
     #[test]
     fn garbage_scans_and_odometry_never_panic(
-        steps in proptest::collection::vec((odometry(), prop_oneof![3 => Just(None), 1 => scan().prop_map(Some)]), 1..60)
+        steps in proptest::collection::vec((odometry(), prop_oneof![3 => Just(None), 1 => scan().prop_map(Some)]), 1..60),
+        polish in any::<bool>(),
     ) {
-        let options = MapperOptions { loop_min_gap: 5, loop_min_travel: 0.5, ..MapperOptions::default() };
+        let options = MapperOptions { loop_min_gap: 5, loop_min_travel: 0.5, polish, ..MapperOptions::default() };
         let mut mapper = Mapper::new(options);
         let mut odom = Pose2::default();
         for (i, ((dx, dy, dt), scan)) in steps.iter().enumerate() {
