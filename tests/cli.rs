@@ -405,6 +405,17 @@ fn perfect_odometry_is_the_truth_and_the_default_one_is_a_percent_long() {
         ok(&["convert", &log, &tum, "--pose-topic", "/odom"]);
         let (out, _) = ok(&["eval", "truth", &log, &tum]);
         let relative = number_after(&out, "relative error over 10 m of travel: ");
+        // The same figures as JSON, for scripts.
+        let (json, _) = ok(&["eval", "truth", &log, &tum, "--json"]);
+        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        assert!(out.contains(&format!("poses matched: {}\n", v["poses_matched"])), "{json}");
+        assert!(
+            (v["ate"]["rmse_m"].as_f64().unwrap() - number_after(&out, "ATE RMSE ")).abs() < 5e-5,
+            "{json}"
+        );
+        assert_eq!(v["relative"][1]["travel_m"].as_f64(), Some(10.0), "{json}");
+        assert!((v["relative"][1]["trans_m"]["mean"].as_f64().unwrap() - relative).abs() < 5e-5, "{json}");
+        assert!(v["path"]["ratio"].as_f64().unwrap() > 0.9, "{json}");
         (number_after(&out, "ATE RMSE "), number_after(&out, " m ("), relative)
     };
     let (rmse, percent, relative) = odometry("perfect", &["--perfect-odometry"]);

@@ -498,6 +498,9 @@ pub struct EvalTruthArgs {
     /// Largest time difference between poses compared, seconds
     #[arg(long, default_value_t = 0.02)]
     tolerance: f64,
+    /// Print JSON (the same figures, unrounded; a figure that cannot be measured is null)
+    #[arg(long)]
+    json: bool,
     #[command(flatten)]
     read: ReadArgs,
 }
@@ -522,20 +525,39 @@ impl EvalTruthArgs {
         let Some(e) = eval::absolute_error(&truth, &est, self.tolerance) else {
             bail!("fewer than two poses of {} match the ground truth in time", self.trajectory.display());
         };
+        let relative: Vec<(f64, eval::RelationsScore)> = RELATIVE_TRAVEL
+            .iter()
+            .filter_map(|&d| eval::relative_error(&truth, &est, self.tolerance, d).map(|r| (d, r)))
+            .collect();
+        let path = eval::path_scale(&truth, &est, self.tolerance, PATH_STRETCH);
+        if self.json {
+            let ms = |m: eval::MeanStd| serde_json::json!({"mean": m.mean, "std": m.std});
+            let v = serde_json::json!({
+                "poses_matched": e.matched,
+                "ate": {"rmse_m": e.rmse, "max_m": e.max, "heading_mean_deg": e.heading_mean_deg},
+                "relative": relative.iter().map(|(d, r)| serde_json::json!({
+                    "travel_m": d, "pairs": r.matched, "trans_m": ms(r.trans), "rot_deg": ms(r.rot)
+                })).collect::<Vec<_>>(),
+                "path": path.map(|p| serde_json::json!({
+                    "stretch_m": PATH_STRETCH, "stretches": p.stretches,
+                    "estimate_m": p.estimate_metres, "truth_m": p.truth_metres, "ratio": p.ratio()
+                })),
+            });
+            println!("{}", serde_json::to_string_pretty(&v)?);
+            return Ok(());
+        }
         println!("poses matched: {}", e.matched);
         println!(
             "ATE RMSE {:.4} m, max {:.4} m, mean heading error {:.3} deg",
             e.rmse, e.max, e.heading_mean_deg
         );
-        for distance in RELATIVE_TRAVEL {
-            if let Some(r) = eval::relative_error(&truth, &est, self.tolerance, distance) {
-                println!(
-                    "relative error over {distance} m of travel: {:.4} +- {:.4} m, {:.3} +- {:.3} deg ({} pairs)",
-                    r.trans.mean, r.trans.std, r.rot.mean, r.rot.std, r.matched
-                );
-            }
+        for (distance, r) in &relative {
+            println!(
+                "relative error over {distance} m of travel: {:.4} +- {:.4} m, {:.3} +- {:.3} deg ({} pairs)",
+                r.trans.mean, r.trans.std, r.rot.mean, r.rot.std, r.matched
+            );
         }
-        if let Some(p) = eval::path_scale(&truth, &est, self.tolerance, PATH_STRETCH) {
+        if let Some(p) = path {
             let percent = 100.0 * (p.ratio() - 1.0);
             // As printed: within ±0.005 % it is as long.
             let how = if percent <= -0.005 {
