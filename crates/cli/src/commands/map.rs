@@ -448,12 +448,21 @@ impl EvalRelationsArgs {
             .map_err(anyhow::Error::msg)?;
         let r = eval::relations(&rels, &traj, self.tolerance);
         if self.json {
-            let ms = |m: eval::MeanStd| serde_json::json!({"mean": m.mean, "std": m.std});
-            let v = serde_json::json!({"relations_total": r.total, "relations_matched": r.matched,
-                "abs_trans_m": ms(r.trans), "sqr_trans_m2": ms(r.trans_sq), "abs_rot_deg": ms(r.rot),
-                "sqr_rot_deg2": ms(r.rot_sq), "epsilon": r.epsilon,
-                "unambiguous": {"relations_matched": r.unambiguous.matched,
-                    "abs_trans_m": ms(r.unambiguous.trans), "abs_rot_deg": ms(r.unambiguous.rot)}});
+            let u = &r.unambiguous;
+            let v = serde_json::json!({
+                "relations_total": r.total,
+                "relations_matched": r.matched,
+                "abs_trans_m": mean_std_json(r.trans),
+                "sqr_trans_m2": mean_std_json(r.trans_sq),
+                "abs_rot_deg": mean_std_json(r.rot),
+                "sqr_rot_deg2": mean_std_json(r.rot_sq),
+                "epsilon": r.epsilon,
+                "unambiguous": {
+                    "relations_matched": u.matched,
+                    "abs_trans_m": mean_std_json(u.trans),
+                    "abs_rot_deg": mean_std_json(u.rot),
+                },
+            });
             println!("{}", serde_json::to_string_pretty(&v)?);
         } else {
             println!("relations matched: {}/{} (tolerance {} s)", r.matched, r.total, self.tolerance);
@@ -478,6 +487,11 @@ impl EvalRelationsArgs {
         }
         Ok(())
     }
+}
+
+/// A mean ± standard deviation as JSON (`mean`, `std`).
+fn mean_std_json(m: eval::MeanStd) -> serde_json::Value {
+    serde_json::json!({"mean": m.mean, "std": m.std})
 }
 
 /// The absolute trajectory error against a simulated run's ground truth, after the best rigid
@@ -531,12 +545,14 @@ impl EvalTruthArgs {
             .collect();
         let path = eval::path_scale(&truth, &est, self.tolerance, PATH_STRETCH);
         if self.json {
-            let ms = |m: eval::MeanStd| serde_json::json!({"mean": m.mean, "std": m.std});
             let v = serde_json::json!({
                 "poses_matched": e.matched,
                 "ate": {"rmse_m": e.rmse, "max_m": e.max, "heading_mean_deg": e.heading_mean_deg},
                 "relative": relative.iter().map(|(d, r)| serde_json::json!({
-                    "travel_m": d, "pairs": r.matched, "trans_m": ms(r.trans), "rot_deg": ms(r.rot)
+                    "travel_m": d,
+                    "pairs": r.matched,
+                    "trans_m": mean_std_json(r.trans),
+                    "rot_deg": mean_std_json(r.rot),
                 })).collect::<Vec<_>>(),
                 "path": path.map(|p| serde_json::json!({
                     "stretch_m": PATH_STRETCH, "stretches": p.stretches,
