@@ -157,6 +157,13 @@ fn crowded_times(rels: &[Relation], window: f64) -> Vec<f64> {
         .collect()
 }
 
+/// Pose `b` in the frame of pose `a` (`x, y, yaw`).
+fn seen_from(a: Xyt, b: Xyt) -> Xyt {
+    let (c, s) = (a.2.cos(), a.2.sin());
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    (c * dx + s * dy, -s * dx + c * dy, wrap(b.2 - a.2))
+}
+
 /// Scores a trajectory against relations.
 pub fn relations(rels: &[Relation], traj: &[Stamped], tolerance: f64) -> RelationsScore {
     let mut trans = Vec::new();
@@ -169,9 +176,7 @@ pub fn relations(rels: &[Relation], traj: &[Stamped], tolerance: f64) -> Relatio
         let (Some(p1), Some(p2)) = (lookup(traj, t1, tolerance), lookup(traj, t2, tolerance)) else {
             continue;
         };
-        let (c, s) = (p1.2.cos(), p1.2.sin());
-        let (dx, dy) = (p2.0 - p1.0, p2.1 - p1.1);
-        let est = (c * dx + s * dy, -s * dx + c * dy, wrap(p2.2 - p1.2));
+        let est = seen_from(p1, p2);
         let et = (x - est.0).hypot(y - est.1);
         let er = wrap(yaw - est.2).abs();
         trans.push(et);
@@ -291,9 +296,8 @@ pub fn relative_error(
         }
         let Some(&(tj, b)) = matched.get(j) else { break };
         let (ti, a) = matched[i];
-        let (c, s) = (a.2.cos(), a.2.sin());
-        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-        rels.push((ti, tj, c * dx + s * dy, -s * dx + c * dy, wrap(b.2 - a.2)));
+        let (x, y, yaw) = seen_from(a, b);
+        rels.push((ti, tj, x, y, yaw));
     }
     (!rels.is_empty()).then(|| relations(&rels, &ordered, tolerance))
 }

@@ -676,7 +676,7 @@ impl Mapper {
             };
             if m.score > 0.3 {
                 pose = m.pose;
-                let h_match = hessian(field, &points, m.pose) * 10.0;
+                let h_match = match_information(field, &points, m.pose);
                 let total = h_match + h_odom;
                 info = floored(&in_frame(&total, pose.theta));
                 // Did the scan measure this motion, several times better than the odometry
@@ -997,12 +997,12 @@ impl Mapper {
             // With a weak prior the refinement slides freely along what the scan does not
             // pin (a corridor, a few points through glass): there the graph's pose, held by
             // the odometry, stays.
-            let (weakest, strongest) = translation_information(&hessian(&field, points, m.pose));
+            let (weakest, strongest) = translation_information(&match_information(&field, points, m.pose));
             if m.score >= POLISH_SCORE
                 && d[0].hypot(d[1]) <= POLISH_REACH.linear
                 && d[2].abs() <= POLISH_REACH.angular
                 && weakest >= POLISH_CONDITIONING * strongest
-                && weakest * 10.0 >= POLISH_PIN.powi(-2)
+                && weakest >= POLISH_PIN.powi(-2)
             {
                 corrections.push((k, d));
             }
@@ -1162,6 +1162,12 @@ impl Mapper {
     }
 }
 
+/// A scan match's information at `pose`: its Hessian on `field`, in the units of the graph's
+/// (see [`odometry_information`]).
+fn match_information(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2) -> nalgebra::Matrix3<f64> {
+    hessian(field, points, pose) * 10.0
+}
+
 /// The odometry's information over an interval that moved `delta`, from its drift, in the
 /// units of the matcher's Hessian × 10 (the field's residuals count about 0.3 on its 0–1
 /// scale). Weighed against the match: where the scan pins a direction the match decides;
@@ -1295,9 +1301,8 @@ const POLISH_SCORE: f64 = 0.8;
 /// its weakest direction pinned at least a tenth as firmly as its strongest.
 const POLISH_CONDITIONING: f64 = 0.1;
 
-/// The weakest standard deviation a polished scan's refinement may have in position (its
-/// Hessian in the units of the graph's information, [`odometry_information`]), metres: half
-/// of what the pass may move it.
+/// The weakest standard deviation a polished scan's refinement may have in position (by its
+/// [`match_information`]), metres: half of what the pass may move it.
 const POLISH_PIN: f64 = 0.05;
 
 /// The farthest a polish may move a scan from the graph's pose: it corrects centimetres.

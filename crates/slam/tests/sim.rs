@@ -96,9 +96,12 @@ fn map_options(
 
 /// The SLAM's and the odometry's absolute trajectory errors against the truth.
 fn errors(mapper: &Mapper, truth: &[Stamped], odo: &[Stamped]) -> (TrajectoryError, TrajectoryError) {
-    let est: Vec<Stamped> =
-        mapper.nodes().iter().map(|n| (n.time.as_secs_f64(), n.pose.x, n.pose.y, n.pose.theta)).collect();
-    (absolute_error(truth, &est, 0.001).unwrap(), absolute_error(truth, odo, 0.001).unwrap())
+    (absolute_error(truth, &poses(mapper), 0.001).unwrap(), absolute_error(truth, odo, 0.001).unwrap())
+}
+
+/// The mapper's poses, stamped.
+fn poses(mapper: &Mapper) -> Vec<Stamped> {
+    mapper.nodes().iter().map(|n| (n.time.as_secs_f64(), n.pose.x, n.pose.y, n.pose.theta)).collect()
 }
 
 /// The figures of docs/BENCHMARKS.md: `cargo test --release -p rfidbot-slam --test sim -- --nocapture`.
@@ -278,10 +281,8 @@ fn the_last_pass_leaves_corridor_scans_where_the_odometry_holds_them() {
     let relative = |polish: bool| {
         let options = MapperOptions { polish, ..MapperOptions::default() };
         let (mapper, truth, _) = map_options(&records, 20, false, |_, p| p, options);
-        let est: Vec<Stamped> =
-            mapper.nodes().iter().map(|n| (n.time.as_secs_f64(), n.pose.x, n.pose.y, n.pose.theta)).collect();
         (
-            rfidbot_slam::eval::relative_error(&truth, &est, 0.001, 1.0).unwrap().trans.mean,
+            rfidbot_slam::eval::relative_error(&truth, &poses(&mapper), 0.001, 1.0).unwrap().trans.mean,
             mapper.stats().polished,
         )
     };
