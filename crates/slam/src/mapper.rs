@@ -7,7 +7,7 @@ use crate::calibration::OdometryCalibration;
 use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::{Bounds, LikelihoodField, Segment};
 use crate::local_field::LocalField;
-use crate::matcher::{Match, Window, correlative, hessian, refine, weak_prior};
+use crate::matcher::{Match, Window, correlative, coverage, hessian, refine, weak_prior};
 use crate::odometry_noise::OdometryNoise;
 use crate::uncertainty::{Adjacency, Drift, Uncertainty};
 
@@ -1343,6 +1343,16 @@ fn closure_information(h: &nalgebra::Matrix3<f64>, spread: f64, theta: f64) -> n
 /// finer; at coarser ones, as much wall).
 const RECOVERY_POINTS: usize = 50;
 
+/// The least share of a scan's points [`recover`] asks to fall on the map's known space where
+/// the odometry predicts the scan (or where the search in the usual window put it) before it
+/// doubts the odometry. The recoveries of intel-drift-hard's missed turns on the spot overlap
+/// 0.21 and more (0.48 by the median); the false quarter turns of a hospital run with a scan
+/// every 3 s, each after a metre of straight odometry into a corridor the map had not seen
+/// (the match there scoring 0–0.16), overlapped 0.09 or less. At 5 cm cells; at finer ones in
+/// proportion (the beams mark fewer of the cells between them seen: at 3 cm, 15 % threw out
+/// most of intel-drift-hard's recoveries).
+const RECOVERY_OVERLAP: f64 = 0.15;
+
 /// A poor match `m`, or one whose heading is at the edge of its window, may be the odometry's
 /// failure, not the scan's (a turn on the spot it missed, a wheel that slipped): search the
 /// headings within
@@ -1373,6 +1383,14 @@ fn recover(
     // decides how many points a wall gives: as many points.)
     let few = RECOVERY_POINTS.min((RECOVERY_POINTS as f64 * 0.05 / o.resolution).round() as usize);
     if (m.score >= good && !at_edge) || points.len() < few {
+        return None;
+    }
+    // What speaks against the odometry is a scan that lies over the map where the odometry
+    // puts it and fits it poorly there. One that looks into new space (a corner turned or a
+    // doorway passed a metre on) fits nothing there, and any heading that lays it over the
+    // map elsewhere fits better: in a building of right angles, a quarter turn.
+    let overlap = coverage(field, points, guess).max(coverage(field, points, m.pose));
+    if overlap < RECOVERY_OVERLAP * (o.resolution / 0.05).min(1.0) {
         return None;
     }
     let wide = Window { linear: window.linear.max(0.5), angular: o.recovery_turn };

@@ -1,9 +1,9 @@
 //! SLAM on simulated runs with ground truth: the map must be right where odometry is not, and
 //! the same log must give the same trajectory.
 
-use rfidbot_control::{RouteConfig, RouteFollower};
+use rfidbot_control::{Controller, HallwayDrive, RouteConfig, RouteFollower};
 use rfidbot_msgs::{Message, Pose2, Record, topics};
-use rfidbot_sim::{RunOptions, SimConfig, Simulator, World, run};
+use rfidbot_sim::{DriveKind, RunOptions, SimConfig, Simulator, World, run};
 use rfidbot_slam::eval::{Stamped, TrajectoryError, absolute_error};
 use rfidbot_slam::matcher::Window;
 use rfidbot_slam::{Mapper, MapperOptions};
@@ -15,13 +15,33 @@ fn lap_of_seed_test3() -> Vec<Record> {
 fn laps_of_seed_test3(laps: u32) -> Vec<Record> {
     let world = World::load("seed-test3").unwrap();
     let route = world.route.clone().unwrap();
-    let mut sim = Simulator::new(&world, SimConfig::default());
     let mut follower = RouteFollower::new(RouteConfig::default(), route.waypoints, route.is_loop, laps);
+    record(&world, &mut follower, 400.0 * f64::from(laps))
+}
+
+/// The first `seconds` of a run in the shipped world `name`, driven as the world says.
+fn run_world(name: &str, seconds: f64) -> Vec<Record> {
+    let world = World::load(name).unwrap();
+    let mut controller: Box<dyn Controller> = match (world.run.drive, &world.route) {
+        (DriveKind::Route, Some(route)) => Box::new(RouteFollower::new(
+            RouteConfig::default(),
+            route.waypoints.clone(),
+            route.is_loop,
+            world.run.laps,
+        )),
+        _ => Box::new(HallwayDrive::default()),
+    };
+    record(&world, controller.as_mut(), seconds)
+}
+
+/// A simulated run's records.
+fn record(world: &World, controller: &mut dyn Controller, seconds: f64) -> Vec<Record> {
+    let mut sim = Simulator::new(world, SimConfig::default());
     let mut records = Vec::new();
-    let options = RunOptions { duration_s: 400.0 * f64::from(laps), give_true_pose: true };
+    let options = RunOptions { duration_s: seconds, give_true_pose: true };
     run::<()>(
         &mut sim,
-        &mut follower,
+        controller,
         &options,
         &mut |r| {
             records.push(r.clone());
@@ -267,6 +287,26 @@ fn a_loop_the_online_search_missed_is_closed_at_the_end() {
         closed.rmse,
         open.rmse
     );
+}
+
+/// A scan every 3 s (the sparse logs of the issue: a metre between scans) with the URG's
+/// 5.6 m: a scan often looks into a corridor the map has not seen yet, and fits nothing where
+/// the odometry (right to a degree) puts it, while a quarter turn lays it over the corridor
+/// behind. Taken for the odometry's failure, that turn bent the map by 90° four times in
+/// 600 s (ATE 7.1 m); the odometry is doubted only where the scan overlaps the map.
+#[test]
+fn a_scan_into_new_space_does_not_overturn_the_odometry() {
+    let records = run_world("hospital", 200.0);
+    let (mapper, truth, odo) = map_with(&records, 30, false);
+    let (slam, dead) = errors(&mapper, &truth, &odo);
+    println!(
+        "hospital, a scan every 3 s: SLAM ATE {:.3} m, odometry {:.3} m; {:?}",
+        slam.rmse,
+        dead.rmse,
+        mapper.stats()
+    );
+    assert_eq!(mapper.stats().recoveries, 0);
+    assert!(slam.rmse < 0.15, "{} m", slam.rmse);
 }
 
 /// The last pass refines each key scan with a weak prior: along a corridor, which the scan
