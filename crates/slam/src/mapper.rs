@@ -7,7 +7,7 @@ use crate::calibration::OdometryCalibration;
 use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::{Bounds, LikelihoodField, Segment};
 use crate::local_field::LocalField;
-use crate::matcher::{Match, Window, correlative, coverage, hessian, refine, weak_prior};
+use crate::matcher::{Match, Window, correlative, hessian, refine, weak_prior};
 use crate::odometry_noise::OdometryNoise;
 use crate::uncertainty::{Adjacency, Drift, Uncertainty};
 
@@ -660,17 +660,17 @@ impl Mapper {
                 }
                 None => {
                     let m = correlative(field, coarse, &points, guess, window, 6);
-                    let (m, anchor, recovered) = match recover(field, coarse, &points, guess, window, &m, &o)
-                    {
-                        Some((anchor, m)) => {
-                            self.stats.recoveries += 1;
-                            // The odometry's heading is not to be trusted for this interval.
-                            h_odom[(2, 2)] = weak_prior(points.len())[(2, 2)] * 10.0;
-                            h_prior[(2, 2)] = h_odom[(2, 2)];
-                            (m, anchor, true)
-                        }
-                        None => (m, guess, false),
-                    };
+                    let (m, anchor, recovered) =
+                        match recover(field, coarse, &points, guess, dist, window, &m, &o) {
+                            Some((anchor, m)) => {
+                                self.stats.recoveries += 1;
+                                // The odometry's heading is not to be trusted for this interval.
+                                h_odom[(2, 2)] = weak_prior(points.len())[(2, 2)] * 10.0;
+                                h_prior[(2, 2)] = h_odom[(2, 2)];
+                                (m, anchor, true)
+                            }
+                            None => (m, guess, false),
+                        };
                     (refine(field, &points, m.pose, anchor, h_prior / 10.0, 15), recovered)
                 }
             };
@@ -1343,16 +1343,6 @@ fn closure_information(h: &nalgebra::Matrix3<f64>, spread: f64, theta: f64) -> n
 /// finer; at coarser ones, as much wall).
 const RECOVERY_POINTS: usize = 50;
 
-/// The least share of a scan's points [`recover`] asks to fall on the map's known space where
-/// the odometry predicts the scan (or where the search in the usual window put it) before it
-/// doubts the odometry. The recoveries of intel-drift-hard's missed turns on the spot overlap
-/// 0.21 and more (0.48 by the median); the false quarter turns of a hospital run with a scan
-/// every 3 s, each after a metre of straight odometry into a corridor the map had not seen
-/// (the match there scoring 0–0.16), overlapped 0.09 or less. At 5 cm cells; at finer ones in
-/// proportion (the beams mark fewer of the cells between them seen: at 3 cm, 15 % threw out
-/// most of intel-drift-hard's recoveries).
-const RECOVERY_OVERLAP: f64 = 0.15;
-
 /// A poor match `m`, or one whose heading is at the edge of its window, may be the odometry's
 /// failure, not the scan's (a turn on the spot it missed, a wheel that slipped): search the
 /// headings within
@@ -1361,13 +1351,17 @@ const RECOVERY_OVERLAP: f64 = 0.15;
 /// Not beyond: half-turned, a corridor or a rectangular room looks the same, and the search's
 /// pull towards the odometry is too weak to tell a scan of new space from its mirror image on
 /// the known half. With the heading found, the position is searched again about the
-/// odometry's in the usual window (along a corridor the wide search's position is any).
+/// odometry's in the usual window (along a corridor the wide search's position is any): so a
+/// heading is taken only where an error growing evenly along the interval (`travelled`
+/// metres, by the odometry) would have left the position within that window.
 /// Returns the new anchor (the odometry's position, the found heading) and its match.
+#[allow(clippy::too_many_arguments)]
 fn recover(
     field: &LikelihoodField,
     coarse: &LikelihoodField,
     points: &[[f64; 2]],
     guess: Pose2,
+    travelled: f64,
     window: Window,
     m: &Match,
     o: &MapperOptions,
@@ -1385,22 +1379,35 @@ fn recover(
     if (m.score >= good && !at_edge) || points.len() < few {
         return None;
     }
-    // What speaks against the odometry is a scan that lies over the map where the odometry
-    // puts it and fits it poorly there. One that looks into new space (a corner turned or a
-    // doorway passed a metre on) fits nothing there, and any heading that lays it over the
-    // map elsewhere fits better: in a building of right angles, a quarter turn.
-    let overlap = coverage(field, points, guess).max(coverage(field, points, m.pose));
-    if overlap < RECOVERY_OVERLAP * (o.resolution / 0.05).min(1.0) {
-        return None;
-    }
     let wide = Window { linear: window.linear.max(0.5), angular: o.recovery_turn };
     let r = correlative(field, coarse, points, guess, wide, 6);
     let margin = if at_edge { 0.0 } else { 0.15 };
     if r.score < m.score + margin || r.score < good {
         return None;
     }
+    // The heading found, the position the odometry's: where the odometry drove on, a heading
+    // error that grew along the way would have moved the position too (by `heading_slip`). If
+    // that is past the window, the position search about the odometry's cannot have found the
+    // right place, and the turn is not a slip but a look-alike: in a building of right angles,
+    // a quarter turn lays a scan of a corridor the map has not seen over one it has (a metre
+    // of right odometry taken for a failure: the hospital with a scan every 3 s, 7.1 m off).
+    // The Intel logs' missed turns happened on the spot (under 0.3 m of driving).
+    if travelled * heading_slip(normalize_angle(r.pose.theta - guess.theta)) > window.linear {
+        return None;
+    }
     let anchor = Pose2::new(guess.x, guess.y, r.pose.theta);
     Some((anchor, correlative(field, coarse, points, anchor, window, 6)))
+}
+
+/// How far a drive of unit length ends from where the odometry puts it when the odometry's
+/// heading falls behind the true one evenly along the way, to `error` radians at the end:
+/// `|∫₀¹ (e^{i·error·s} − 1) ds|` (a quarter turn: 0.73; small errors: about `error / 2`).
+fn heading_slip(error: f64) -> f64 {
+    if error.abs() < 1e-6 {
+        return error.abs() / 2.0;
+    }
+    let (s, c) = error.sin_cos();
+    (s / error - 1.0).hypot((1.0 - c) / error)
 }
 
 /// The ratio of the smallest to the largest eigenvalue of the translational (x, y) block of a
@@ -1423,6 +1430,22 @@ fn translation_information(h: &nalgebra::Matrix3<f64>) -> (f64, f64) {
 mod tests {
     use super::*;
     use nalgebra::Matrix3;
+
+    #[test]
+    fn a_heading_slip_moves_the_end_of_a_drive_as_the_arc_it_drove() {
+        // A quarter turn grown evenly along a unit drive: the arc's chord ends at
+        // (2/π, 2/π), 0.733 from (1, 0).
+        let quarter = heading_slip(std::f64::consts::FRAC_PI_2);
+        assert!(
+            (quarter - (1.0 - 2.0 / std::f64::consts::PI).hypot(2.0 / std::f64::consts::PI)).abs() < 1e-12
+        );
+        assert_eq!(heading_slip(-0.7), heading_slip(0.7));
+        // Small errors: about half the error (the end's sideways offset).
+        assert!((heading_slip(1e-3) - 5e-4).abs() < 1e-9);
+        assert_eq!(heading_slip(0.0), 0.0);
+        // More the more the heading erred.
+        assert!(heading_slip(0.2) < heading_slip(0.5) && heading_slip(0.5) < heading_slip(1.5));
+    }
 
     #[test]
     fn a_chain_edge_is_never_surer_than_its_floor() {
@@ -1633,13 +1656,13 @@ mod tests {
         assert!(m.score >= o.recovery_score, "the edge fits well: {m:?}");
         assert!((m.pose.theta - guess.theta).abs() >= 0.9 * window.angular, "at the edge: {m:?}");
         let (anchor, found) =
-            recover(&field, &coarse, &scan, guess, window, &m, &o).expect("searched beyond");
+            recover(&field, &coarse, &scan, guess, 0.0, window, &m, &o).expect("searched beyond");
         assert!((anchor.theta - truth.theta).abs() < 0.01, "{anchor:?}");
         assert!((found.pose.theta - truth.theta).abs() < 0.01 && found.score > m.score, "{found:?} {m:?}");
         // Well inside the window, a match that fits well is left alone.
         let near = Pose2::new(truth.x, truth.y, truth.theta - 0.1);
         let m = correlative(&field, &coarse, &scan, near, window, 6);
-        assert_eq!(recover(&field, &coarse, &scan, near, window, &m, &o), None);
+        assert_eq!(recover(&field, &coarse, &scan, near, 0.0, window, &m, &o), None);
     }
 
     #[test]
@@ -1653,17 +1676,22 @@ mod tests {
         let guess = Pose2::new(truth.x, truth.y, truth.theta - 0.6);
         let rays: Vec<Segment> = walls.iter().map(|w| ([truth.x, truth.y], *w)).collect();
         let window = Window { linear: 0.3, angular: 0.2 };
-        let recovered = |resolution: f64| {
+        let recovered = |resolution: f64, travelled: f64| {
             let o = MapperOptions { resolution, ..MapperOptions::default() };
             let field = LikelihoodField::new(&walls, o.resolution, o.sigma, 1.5).with_unknown(&rays);
             let coarse = field.max_pooled(4);
             let m = correlative(&field, &coarse, &scan, guess, window, 6);
             assert!(m.score < o.recovery_score, "at {resolution}: {m:?}");
-            recover(&field, &coarse, &scan, guess, window, &m, &o)
+            recover(&field, &coarse, &scan, guess, travelled, window, &m, &o)
         };
-        let (anchor, _) = recovered(0.1).expect("at 10 cm cells, 40 points are enough wall");
+        let (anchor, _) = recovered(0.1, 0.0).expect("at 10 cm cells, 40 points are enough wall");
         assert!((anchor.theta - truth.theta).abs() < 0.05, "{anchor:?}");
-        assert_eq!(recovered(0.05), None, "at 5 cm cells, 40 points are too few");
+        assert_eq!(recovered(0.05, 0.0), None, "at 5 cm cells, 40 points are too few");
+        // The same turn missed over a drive of 1.5 m would have put the position 0.45 m off
+        // (`heading_slip`), past the window the position is searched in about the odometry's:
+        // not taken for a slip. Over 0.5 m (0.15 m off), it is.
+        assert!(recovered(0.1, 0.5).is_some());
+        assert_eq!(recovered(0.1, 1.5), None, "0.45 m off, past a 0.3 m window");
     }
 
     #[test]
@@ -1703,7 +1731,7 @@ mod tests {
         let window = o.window.widened(&Pose2::new(0.1, 0.0, 0.2));
         let m = correlative(&field, &coarse, &scan, guess, window, 6);
         assert!(m.score < 0.3, "{m:?}");
-        match recover(&field, &coarse, &scan, guess, window, &m, &o) {
+        match recover(&field, &coarse, &scan, guess, 0.1, window, &m, &o) {
             None => {}
             Some((anchor, m)) => panic!("turned to {anchor:?} ({m:?}): the odometry's heading was right"),
         }

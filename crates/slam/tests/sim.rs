@@ -289,24 +289,29 @@ fn a_loop_the_online_search_missed_is_closed_at_the_end() {
     );
 }
 
-/// A scan every 3 s (the sparse logs of the issue: a metre between scans) with the URG's
-/// 5.6 m: a scan often looks into a corridor the map has not seen yet, and fits nothing where
-/// the odometry (right to a degree) puts it, while a quarter turn lays it over the corridor
-/// behind. Taken for the odometry's failure, that turn bent the map by 90° four times in
-/// 600 s (ATE 7.1 m); the odometry is doubted only where the scan overlaps the map.
+/// A scan every 3–4 s (the issue's sparse logs have one every 1–3 s) with the URG's 5.6 m: a
+/// scan a metre or more on often looks into a corridor the map has not seen yet and fits
+/// nothing where the odometry (right to a degree) puts it, while a quarter turn lays it over
+/// the corridor behind. Taken for the odometry's failure (a turn it missed), that quarter turn
+/// bent the maps by 90° (hospital every 3 s: 7.1 m off over 600 s; `seed-test3` every 4 s:
+/// 10.7 m). A turn is now taken for a slip only where a heading error growing along the
+/// interval would have left the position within the search window.
 #[test]
 fn a_scan_into_new_space_does_not_overturn_the_odometry() {
-    let records = run_world("hospital", 200.0);
-    let (mapper, truth, odo) = map_with(&records, 30, false);
-    let (slam, dead) = errors(&mapper, &truth, &odo);
-    println!(
-        "hospital, a scan every 3 s: SLAM ATE {:.3} m, odometry {:.3} m; {:?}",
-        slam.rmse,
-        dead.rmse,
-        mapper.stats()
-    );
-    assert_eq!(mapper.stats().recoveries, 0);
-    assert!(slam.rmse < 0.15, "{} m", slam.rmse);
+    for (world, every, seconds) in [("hospital", 30, 200.0), ("seed-test3", 40, 300.0)] {
+        let records = run_world(world, seconds);
+        let (mapper, truth, odo) = map_with(&records, every, false);
+        let (slam, dead) = errors(&mapper, &truth, &odo);
+        println!(
+            "{world}, a scan every {} s: SLAM ATE {:.3} m, odometry {:.3} m; {:?}",
+            every / 10,
+            slam.rmse,
+            dead.rmse,
+            mapper.stats()
+        );
+        assert_eq!(mapper.stats().recoveries, 0, "{world}");
+        assert!(slam.rmse < 0.15, "{world}: {} m", slam.rmse);
+    }
 }
 
 /// The last pass refines each key scan with a weak prior: along a corridor, which the scan
