@@ -7,7 +7,7 @@ use crate::calibration::OdometryCalibration;
 use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::{Bounds, LikelihoodField, Segment};
 use crate::local_field::LocalField;
-use crate::matcher::{Match, Window, correlative, hessian, refine, weak_prior};
+use crate::matcher::{Match, Window, correlative, coverage, hessian, refine, weak_prior};
 use crate::odometry_noise::OdometryNoise;
 use crate::uncertainty::{Adjacency, Drift, Uncertainty};
 
@@ -1343,6 +1343,13 @@ fn closure_information(h: &nalgebra::Matrix3<f64>, spread: f64, theta: f64) -> n
 /// finer; at coarser ones, as much wall).
 const RECOVERY_POINTS: usize = 50;
 
+/// The least share of a scan's points on known space at the odometry's prediction, as a
+/// part of the share where [`recover`] would turn the scan, for the recovery to doubt the
+/// odometry. intel-drift-hard's recoveries of its missed turns on the spot overlap the map a
+/// fifth as much or more at 5 and 10 cm cells; the false quarter turns of hall-ring with a scan
+/// every 1–2 s, 0–4 % as much.
+const RECOVERY_OVERLAP: f64 = 0.1;
+
 /// A poor match `m`, or one whose heading is at the edge of its window, may be the odometry's
 /// failure, not the scan's (a turn on the spot it missed, a wheel that slipped): search the
 /// headings within
@@ -1393,6 +1400,12 @@ fn recover(
     // of right odometry taken for a failure: the hospital with a scan every 3 s, 7.1 m off).
     // The Intel logs' missed turns happened on the spot (under 0.3 m of driving).
     if travelled * heading_slip(normalize_angle(r.pose.theta - guess.theta)) > window.linear {
+        return None;
+    }
+    // Nor where the scan, at the odometry's prediction, lies almost wholly on space the map
+    // has not seen (a hall the laser cannot reach across, a corridor turned into): it fits
+    // nothing there, and says nothing against the odometry.
+    if coverage(field, points, guess) < RECOVERY_OVERLAP * coverage(field, points, r.pose) {
         return None;
     }
     let anchor = Pose2::new(guess.x, guess.y, r.pose.theta);

@@ -99,6 +99,12 @@ pub fn score(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2) -> f64 {
     mean_known(s, n, points.len()) * field.score_scale()
 }
 
+/// The share of `points` (robot frame) at `pose` that fall on the field's known space.
+pub fn coverage(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2) -> f64 {
+    let (_, known) = known_sum(field, transform(points, pose));
+    known as f64 / points.len().max(1) as f64
+}
+
 /// A small cost of straying from the prediction, so that where the scan cannot tell (along a
 /// featureless corridor) the prediction wins instead of the search's first candidate.
 fn penalty(dx: f64, dy: f64, dtheta: f64, window: Window) -> f64 {

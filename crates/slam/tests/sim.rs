@@ -295,10 +295,15 @@ fn a_loop_the_online_search_missed_is_closed_at_the_end() {
 /// the corridor behind. Taken for the odometry's failure (a turn it missed), that quarter turn
 /// bent the maps by 90° (hospital every 3 s: 7.1 m off over 600 s; `seed-test3` every 4 s:
 /// 10.7 m). A turn is now taken for a slip only where a heading error growing along the
-/// interval would have left the position within the search window.
+/// interval would have left the position within the search window, and where the scan at
+/// the odometry's prediction overlaps the map (crossing hall-ring's hall, a scan every 1 s
+/// that sees only the far walls, turned onto the corridor behind after 0.35 m: 6.5 m off in
+/// 200 s).
 #[test]
 fn a_scan_into_new_space_does_not_overturn_the_odometry() {
-    for (world, every, seconds) in [("hospital", 30, 200.0), ("seed-test3", 40, 300.0)] {
+    for (world, every, seconds, most) in
+        [("hospital", 30, 200.0, 0.15), ("seed-test3", 40, 300.0, 0.15), ("hall-ring", 10, 200.0, 1.0)]
+    {
         let records = run_world(world, seconds);
         let (mapper, truth, odo) = map_with(&records, every, false);
         let (slam, dead) = errors(&mapper, &truth, &odo);
@@ -310,7 +315,7 @@ fn a_scan_into_new_space_does_not_overturn_the_odometry() {
             mapper.stats()
         );
         assert_eq!(mapper.stats().recoveries, 0, "{world}");
-        assert!(slam.rmse < 0.15, "{world}: {} m", slam.rmse);
+        assert!(slam.rmse < most, "{world}: {} m", slam.rmse);
     }
 }
 
