@@ -674,7 +674,12 @@ impl Mapper {
                     (refine(field, &points, m.pose, anchor, h_prior / 10.0, 15), recovered)
                 }
             };
-            if m.score > 0.3 {
+            // A scan that lies on next to no known space where the odometry puts it, and found
+            // some only away from there (a look-alike a metre back), is no measure of the
+            // motion: as for a recovery (`RECOVERY_OVERLAP`).
+            let unmoored =
+                coverage(field, &points, guess) < RECOVERY_OVERLAP * coverage(field, &points, m.pose);
+            if m.score > 0.3 && !unmoored {
                 pose = m.pose;
                 let h_match = match_information(field, &points, m.pose);
                 let total = h_match + h_odom;
@@ -1347,7 +1352,8 @@ const RECOVERY_POINTS: usize = 50;
 /// part of the share where [`recover`] would turn the scan, for the recovery to doubt the
 /// odometry. intel-drift-hard's recoveries of its missed turns on the spot overlap the map a
 /// fifth as much or more at 5 and 10 cm cells; the false quarter turns of hall-ring with a scan
-/// every 1–2 s, 0–4 % as much.
+/// every 1–2 s, 0–4 % as much. The scan matcher asks the same of a match away from the
+/// prediction ([`Mapper::add`]).
 const RECOVERY_OVERLAP: f64 = 0.1;
 
 /// A poor match `m`, or one whose heading is at the edge of its window, may be the odometry's

@@ -319,6 +319,19 @@ fn a_scan_into_new_space_does_not_overturn_the_odometry() {
     }
 }
 
+/// A scan every 3 s in `seed-test1`: some scans see, a metre on, nothing the map has seen
+/// where the odometry puts them, and a look-alike 0.7 m back; matched there, the map ran
+/// 0.29 m off (the odometry 0.06). A match that finds known space only away from where the
+/// odometry puts the scan, where it has next to none, keeps the odometry.
+#[test]
+fn a_scan_on_no_known_space_is_not_slid_onto_a_look_alike() {
+    let records = run_world("seed-test1", 45.0);
+    let (mapper, truth, odo) = map_with(&records, 30, false);
+    let (slam, dead) = errors(&mapper, &truth, &odo);
+    println!("seed-test1, a scan every 3 s: SLAM ATE {:.3} m, odometry {:.3} m", slam.rmse, dead.rmse);
+    assert!(slam.rmse < 0.1, "{} m", slam.rmse);
+}
+
 /// The last pass refines each key scan with a weak prior: along a corridor, which the scan
 /// does not pin, or through the glass walkway, where it sees a few points, it would slide by
 /// noise, neighbouring scans a little apart each (here scans 2 s apart, as the Intel logs').
