@@ -771,8 +771,8 @@ fn the_hard_intel_log_maps_at_coarse_and_fine_cells_too() {
     // and asked for 50 points, which a small room's walls are not at 10 cm cells: now 0.063.
     // At 3 cm it bent (0.27 m over the relations): its 1° beams, every other one marked as a
     // ray, left most cells in front of a wall unseen and the wall known only behind. Every
-    // beam now: 0.066 (0.064 since a recovery asks the scan to overlap the map at the
-    // odometry's prediction).
+    // beam now: 0.066 (0.069 since a recovery and a match ask the scan to overlap the map at
+    // the odometry's prediction).
     let (Some(hard), Some(rel)) = (shared("intel-drift-hard.clf.gz"), shared("intel.relations")) else {
         return;
     };
