@@ -676,10 +676,8 @@ impl Mapper {
             };
             // A scan that lies on next to no known space where the odometry puts it, and found
             // some only away from there (a look-alike a metre back), is no measure of the
-            // motion: as for a recovery (`RECOVERY_OVERLAP`).
-            let unmoored =
-                coverage(field, &points, guess) < RECOVERY_OVERLAP * coverage(field, &points, m.pose);
-            if m.score > 0.3 && !unmoored {
+            // motion: as for a recovery.
+            if m.score > 0.3 && overlaps_at_prediction(field, &points, guess, m.pose) {
                 pose = m.pose;
                 let h_match = match_information(field, &points, m.pose);
                 let total = h_match + h_odom;
@@ -1356,6 +1354,13 @@ const RECOVERY_POINTS: usize = 50;
 /// prediction ([`Mapper::add`]).
 const RECOVERY_OVERLAP: f64 = 0.1;
 
+/// Whether `points` at the odometry's prediction `guess` lie on the field's known space at
+/// least [`RECOVERY_OVERLAP`] as much as at `pose`: if not, the scan says nothing against the
+/// odometry, however well it fits at `pose`.
+fn overlaps_at_prediction(field: &LikelihoodField, points: &[[f64; 2]], guess: Pose2, pose: Pose2) -> bool {
+    coverage(field, points, guess) >= RECOVERY_OVERLAP * coverage(field, points, pose)
+}
+
 /// A poor match `m`, or one whose heading is at the edge of its window, may be the odometry's
 /// failure, not the scan's (a turn on the spot it missed, a wheel that slipped): search the
 /// headings within
@@ -1411,7 +1416,7 @@ fn recover(
     // Nor where the scan, at the odometry's prediction, lies almost wholly on space the map
     // has not seen (a hall the laser cannot reach across, a corridor turned into): it fits
     // nothing there, and says nothing against the odometry.
-    if coverage(field, points, guess) < RECOVERY_OVERLAP * coverage(field, points, r.pose) {
+    if !overlaps_at_prediction(field, points, guess, r.pose) {
         return None;
     }
     let anchor = Pose2::new(guess.x, guess.y, r.pose.theta);
