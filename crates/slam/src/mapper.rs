@@ -660,8 +660,9 @@ impl Mapper {
                 }
                 None => {
                     let m = correlative(field, coarse, &points, guess, window, 6);
+                    let previous = in_world(&self.nodes[k - 1].points, self.nodes[k - 1].pose);
                     let (m, anchor, recovered) =
-                        match recover(field, coarse, &points, guess, dist, window, &m, &o) {
+                        match recover(field, coarse, &points, guess, dist, window, &m, &o, &previous) {
                             Some((anchor, m)) => {
                                 self.stats.recoveries += 1;
                                 // The odometry's heading is not to be trusted for this interval.
@@ -1354,6 +1355,10 @@ const RECOVERY_POINTS: usize = 50;
 /// prediction ([`Mapper::add`]).
 const RECOVERY_OVERLAP: f64 = 0.1;
 
+/// How much better than the odometry's heading a recovered one must fit (not at the window's
+/// edge): the map, for the recovery to be tried; the scan before, for it to be refused.
+const RECOVERY_MARGIN: f64 = 0.15;
+
 /// Whether `points` at the odometry's prediction `guess` lie on the field's known space at
 /// least [`RECOVERY_OVERLAP`] as much as at `pose`: if not, the scan says nothing against the
 /// odometry, however well it fits at `pose`.
@@ -1371,8 +1376,9 @@ fn overlaps_at_prediction(field: &LikelihoodField, points: &[[f64; 2]], guess: P
 /// the known half. With the heading found, the position is searched again about the
 /// odometry's in the usual window (along a corridor the wide search's position is any): so a
 /// heading is taken only where an error growing evenly along the interval (`travelled`
-/// metres, by the odometry) would have left the position within that window.
-/// Returns the new anchor (the odometry's position, the found heading) and its match.
+/// metres, by the odometry) would have left the position within that window, and only where
+/// `previous` (the scan before, in the world) does not clearly fit the odometry's heading
+/// better. Returns the new anchor (the odometry's position, the found heading) and its match.
 #[allow(clippy::too_many_arguments)]
 fn recover(
     field: &LikelihoodField,
@@ -1383,6 +1389,7 @@ fn recover(
     window: Window,
     m: &Match,
     o: &MapperOptions,
+    previous: &[[f64; 2]],
 ) -> Option<(Pose2, Match)> {
     let good = o.recovery_score;
     // A best heading at the window's edge is the top of a slope, not a peak: the odometry
@@ -1399,7 +1406,7 @@ fn recover(
     }
     let wide = Window { linear: window.linear.max(0.5), angular: o.recovery_turn };
     let r = correlative(field, coarse, points, guess, wide, 6);
-    let margin = if at_edge { 0.0 } else { 0.15 };
+    let margin = if at_edge { 0.0 } else { RECOVERY_MARGIN };
     if r.score < m.score + margin || r.score < good {
         return None;
     }
@@ -1420,7 +1427,27 @@ fn recover(
         return None;
     }
     let anchor = Pose2::new(guess.x, guess.y, r.pose.theta);
+    // The scan before this one, alone, holds none of the map's look-alikes: where it overlaps
+    // this one, it tells the turn between the two. If it fits this scan at the odometry's
+    // heading clearly better than at the found one, the odometry was right (hall-ring with a
+    // scan every second: a quarter turn the scan before fits not at all, the odometry's 0.82;
+    // intel-drift-hard's missed turns fit it as well or better at the found heading).
+    if previous.len() >= few {
+        let before = LikelihoodField::new(previous, o.resolution, o.sigma, window.linear + 1.0);
+        let pooled = before.max_pooled(4);
+        let odometry = correlative(&before, &pooled, points, guess, window, 6);
+        let found = correlative(&before, &pooled, points, anchor, window, 6);
+        if odometry.score >= found.score + RECOVERY_MARGIN {
+            return None;
+        }
+    }
     Some((anchor, correlative(field, coarse, points, anchor, window, 6)))
+}
+
+/// `points` (robot frame) placed in the world at `pose`.
+fn in_world(points: &[[f64; 2]], pose: Pose2) -> Vec<[f64; 2]> {
+    let (s, c) = pose.theta.sin_cos();
+    points.iter().map(|q| [pose.x + c * q[0] - s * q[1], pose.y + s * q[0] + c * q[1]]).collect()
 }
 
 /// How far a drive of unit length ends from where the odometry puts it when the odometry's
@@ -1680,13 +1707,13 @@ mod tests {
         assert!(m.score >= o.recovery_score, "the edge fits well: {m:?}");
         assert!((m.pose.theta - guess.theta).abs() >= 0.9 * window.angular, "at the edge: {m:?}");
         let (anchor, found) =
-            recover(&field, &coarse, &scan, guess, 0.0, window, &m, &o).expect("searched beyond");
+            recover(&field, &coarse, &scan, guess, 0.0, window, &m, &o, &[]).expect("searched beyond");
         assert!((anchor.theta - truth.theta).abs() < 0.01, "{anchor:?}");
         assert!((found.pose.theta - truth.theta).abs() < 0.01 && found.score > m.score, "{found:?} {m:?}");
         // Well inside the window, a match that fits well is left alone.
         let near = Pose2::new(truth.x, truth.y, truth.theta - 0.1);
         let m = correlative(&field, &coarse, &scan, near, window, 6);
-        assert_eq!(recover(&field, &coarse, &scan, near, 0.0, window, &m, &o), None);
+        assert_eq!(recover(&field, &coarse, &scan, near, 0.0, window, &m, &o, &[]), None);
     }
 
     #[test]
@@ -1706,7 +1733,7 @@ mod tests {
             let coarse = field.max_pooled(4);
             let m = correlative(&field, &coarse, &scan, guess, window, 6);
             assert!(m.score < o.recovery_score, "at {resolution}: {m:?}");
-            recover(&field, &coarse, &scan, guess, travelled, window, &m, &o)
+            recover(&field, &coarse, &scan, guess, travelled, window, &m, &o, &[])
         };
         let (anchor, _) = recovered(0.1, 0.0).expect("at 10 cm cells, 40 points are enough wall");
         assert!((anchor.theta - truth.theta).abs() < 0.05, "{anchor:?}");
@@ -1716,6 +1743,30 @@ mod tests {
         // not taken for a slip. Over 0.5 m (0.15 m off), it is.
         assert!(recovered(0.1, 0.5).is_some());
         assert_eq!(recovered(0.1, 1.5), None, "0.45 m off, past a 0.3 m window");
+    }
+
+    #[test]
+    fn a_turn_the_scan_before_contradicts_is_not_taken() {
+        // The room above, a third of a turn missed, at 10 cm cells (where the map takes it).
+        let truth = Pose2::new(2.013, 1.537, 0.3);
+        let (walls, scan) = room_seen_from(truth);
+        let scan: Vec<[f64; 2]> = scan.iter().step_by(scan.len().div_ceil(40)).copied().collect();
+        let guess = Pose2::new(truth.x, truth.y, truth.theta - 0.6);
+        let rays: Vec<Segment> = walls.iter().map(|w| ([truth.x, truth.y], *w)).collect();
+        let window = Window { linear: 0.3, angular: 0.2 };
+        let o = MapperOptions { resolution: 0.1, ..MapperOptions::default() };
+        let field = LikelihoodField::new(&walls, o.resolution, o.sigma, 1.5).with_unknown(&rays);
+        let coarse = field.max_pooled(4);
+        let m = correlative(&field, &coarse, &scan, guess, window, 6);
+        // The scan before, seen from `at`, as the mapper holds it: in the world.
+        let before = |at: Pose2| in_world(&scan, at);
+        // Taken on the spot before the turn the odometry missed, it fits this scan turned.
+        let (anchor, _) = recover(&field, &coarse, &scan, guess, 0.0, window, &m, &o, &before(truth))
+            .expect("the scan before agrees with the turn");
+        assert!((anchor.theta - truth.theta).abs() < 0.05, "{anchor:?}");
+        // It fits this scan where the odometry has it: the map's fit a third of a turn away is
+        // a look-alike, whatever its score.
+        assert_eq!(recover(&field, &coarse, &scan, guess, 0.0, window, &m, &o, &before(guess)), None);
     }
 
     #[test]
@@ -1755,7 +1806,7 @@ mod tests {
         let window = o.window.widened(&Pose2::new(0.1, 0.0, 0.2));
         let m = correlative(&field, &coarse, &scan, guess, window, 6);
         assert!(m.score < 0.3, "{m:?}");
-        match recover(&field, &coarse, &scan, guess, 0.1, window, &m, &o) {
+        match recover(&field, &coarse, &scan, guess, 0.1, window, &m, &o, &[]) {
             None => {}
             Some((anchor, m)) => panic!("turned to {anchor:?} ({m:?}): the odometry's heading was right"),
         }

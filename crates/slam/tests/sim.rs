@@ -298,11 +298,13 @@ fn a_loop_the_online_search_missed_is_closed_at_the_end() {
 /// interval would have left the position within the search window, and where the scan at
 /// the odometry's prediction overlaps the map (crossing hall-ring's hall, a scan every 1 s
 /// that sees only the far walls, turned onto the corridor behind after 0.35 m: 6.5 m off in
-/// 200 s).
+/// 200 s), and where the scan before does not fit the odometry's heading clearly better
+/// (hall-ring at 865 s, a quarter turn with 17 % of the scan on the map at the prediction,
+/// against 57 % turned: 2.2 m off at 900 s, 41 m at the end).
 #[test]
 fn a_scan_into_new_space_does_not_overturn_the_odometry() {
     for (world, every, seconds, most) in
-        [("hospital", 30, 200.0, 0.15), ("seed-test3", 40, 300.0, 0.15), ("hall-ring", 10, 200.0, 1.0)]
+        [("hospital", 30, 200.0, 0.15), ("seed-test3", 40, 300.0, 0.15), ("hall-ring", 10, 900.0, 1.5)]
     {
         let records = run_world(world, seconds);
         let (mapper, truth, odo) = map_with(&records, every, false);
