@@ -259,6 +259,8 @@ pub struct Node {
     pub scan: LaserScan,
     /// Distance travelled from the first scan to this one (by the odometry), metres.
     pub travel: f64,
+    /// Whether the scan was matched when it came: its pose measured, not the odometry's alone.
+    pub matched: bool,
 }
 
 /// The mapper.
@@ -613,7 +615,15 @@ impl Mapper {
         let finite = |p: &Pose2| p.x.is_finite() && p.y.is_finite() && p.theta.is_finite();
         let Some(prev) = self.nodes.last() else {
             let odom = if finite(&odom) { odom } else { Pose2::default() };
-            self.nodes.push(Node { time, pose: odom, odom, points, scan: scan.clone(), travel: 0.0 });
+            self.nodes.push(Node {
+                time,
+                pose: odom,
+                odom,
+                points,
+                scan: scan.clone(),
+                travel: 0.0,
+                matched: false,
+            });
             self.keys.push(0);
             self.stats.key_scans += 1;
             return;
@@ -636,6 +646,7 @@ impl Mapper {
         let mut pose = guess;
         let mut info = diagonal(25.0, 25.0, 100.0); // odometry-only: a few decimetres, a few degrees
         let mut pinned = (false, false);
+        let mut matched = false;
         if points.len() >= 10 && self.local_map() {
             let window = o.window.widened(&delta);
             let local = self.local.as_ref().expect("just built");
@@ -660,7 +671,7 @@ impl Mapper {
                 }
                 None => {
                     let m = correlative(field, coarse, &points, guess, window, 6);
-                    let previous = in_world(&self.nodes[k - 1].points, self.nodes[k - 1].pose);
+                    let previous = self.scan_before(k);
                     let (m, anchor, recovered) =
                         match recover(field, coarse, &points, guess, dist, window, &m, &o, &previous) {
                             Some((anchor, m)) => {
@@ -680,6 +691,7 @@ impl Mapper {
             // motion: as for a recovery.
             if m.score > 0.3 && overlaps_at_prediction(field, &points, guess, m.pose) {
                 pose = m.pose;
+                matched = true;
                 let h_match = match_information(field, &points, m.pose);
                 let total = h_match + h_odom;
                 info = floored(&in_frame(&total, pose.theta));
@@ -708,7 +720,7 @@ impl Mapper {
         self.odometry_noise.observe(&predicted, &measured, &odometry_information(&delta), pinned.0, pinned.1);
         self.push_edge(Edge { from: k - 1, to: k, measurement: measured, information: info, robust: false });
         let travel = self.nodes[k - 1].travel + delta.x.hypot(delta.y) + 0.2 * delta.theta.abs();
-        self.nodes.push(Node { time, pose, odom, points, scan: scan.clone(), travel });
+        self.nodes.push(Node { time, pose, odom, points, scan: scan.clone(), travel, matched });
         let last_key = self.nodes[*self.keys.last().expect("the first scan is a key")].odom;
         let moved = last_key.between(&odom);
         if moved.x.hypot(moved.y) >= o.key_motion.linear || moved.theta.abs() >= o.key_motion.angular {
@@ -737,6 +749,16 @@ impl Mapper {
                 }
             }
             None => hi,
+        }
+    }
+
+    /// The scan before scan `k` in the world, for [`recover`] to ask; none if the odometry
+    /// alone placed it: after a turn the odometry missed there, it would vouch for the wrong
+    /// heading at every scan after.
+    fn scan_before(&self, k: usize) -> Vec<[f64; 2]> {
+        match k.checked_sub(1).map(|j| &self.nodes[j]) {
+            Some(n) if n.matched => in_world(&n.points, n.pose),
+            _ => Vec::new(),
         }
     }
 
@@ -1635,6 +1657,7 @@ mod tests {
                 points: scan,
                 scan: LaserScan::default(),
                 travel,
+                matched: true,
             });
         }
         for i in 0..3 {
@@ -1767,6 +1790,28 @@ mod tests {
         // It fits this scan where the odometry has it: the map's fit a third of a turn away is
         // a look-alike, whatever its score.
         assert_eq!(recover(&field, &coarse, &scan, guess, 0.0, window, &m, &o, &before(guess)), None);
+    }
+
+    #[test]
+    fn only_a_matched_scan_before_is_asked() {
+        let mut mapper = Mapper::new(MapperOptions::default());
+        assert!(mapper.scan_before(0).is_empty());
+        let points = vec![[1.0, 0.0], [0.0, 2.0]];
+        for (i, matched) in [(0, false), (1, true)] {
+            mapper.nodes.push(Node {
+                time: Time::from_secs_f64(i as f64),
+                pose: Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2),
+                odom: Pose2::default(),
+                points: points.clone(),
+                scan: LaserScan::default(),
+                travel: 0.0,
+                matched,
+            });
+        }
+        assert!(mapper.scan_before(1).is_empty(), "placed by the odometry alone");
+        let placed = mapper.scan_before(2);
+        let expected = [[1.0, 3.0], [-1.0, 2.0]];
+        assert!(placed.iter().zip(expected).all(|(p, e)| (p[0] - e[0]).abs() + (p[1] - e[1]).abs() < 1e-12));
     }
 
     #[test]
