@@ -7,7 +7,7 @@ use crate::calibration::OdometryCalibration;
 use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::{Bounds, LikelihoodField, Segment};
 use crate::local_field::LocalField;
-use crate::matcher::{Match, Window, correlative, coverage, hessian, refine, weak_prior};
+use crate::matcher::{Match, Window, correlative, coverage, hessian, refine, score, weak_prior};
 use crate::odometry_noise::OdometryNoise;
 use crate::uncertainty::{Adjacency, Drift, Uncertainty};
 
@@ -688,8 +688,15 @@ impl Mapper {
             };
             // A scan that lies on next to no known space where the odometry puts it, and found
             // some only away from there (a look-alike a metre back), is no measure of the
-            // motion: as for a recovery.
-            if m.score > 0.3 && overlaps_at_prediction(field, &points, guess, m.pose) {
+            // motion: as for a recovery. Nor is a match that does not fit well, far beyond the
+            // odometry's noise from its prediction, where the scan before fits the prediction
+            // clearly better (a scan entering a hall, slid 0.4 m and turned 8° onto a part of
+            // the corridor behind).
+            let look_alike = !recovered
+                && m.score < o.recovery_score
+                && beyond_odometry(guess, m.pose, &h_prior)
+                && before_prefers_prediction(&self.scan_before(k), &points, guess, m.pose, &o);
+            if m.score > 0.3 && !look_alike && overlaps_at_prediction(field, &points, guess, m.pose) {
                 pose = m.pose;
                 matched = true;
                 let h_match = match_information(field, &points, m.pose);
@@ -1388,6 +1395,44 @@ fn overlaps_at_prediction(field: &LikelihoodField, points: &[[f64; 2]], guess: P
     coverage(field, points, guess) >= RECOVERY_OVERLAP * coverage(field, points, pose)
 }
 
+/// The odometry's gate: χ² of three degrees of freedom at 99.9 %.
+const ODOMETRY_GATE: f64 = 16.27;
+
+/// Whether `pose` lies beyond [`ODOMETRY_GATE`] from the odometry's prediction `guess`, by
+/// the odometry's information `h` over the interval.
+fn beyond_odometry(guess: Pose2, pose: Pose2, h: &nalgebra::Matrix3<f64>) -> bool {
+    let d = guess.between(&pose);
+    let v = nalgebra::Vector3::new(d.x, d.y, d.theta);
+    v.dot(&(h * v)) > ODOMETRY_GATE
+}
+
+/// Whether `before` (the scan before, in the world: [`Mapper::scan_before`]) fits `points` at
+/// the odometry's prediction `guess` by [`RECOVERY_MARGIN`] better than at `pose`. The scan
+/// before, alone, holds none of the map's look-alikes: where it overlaps this one, it tells
+/// the motion between the two; a pose it prefers the odometry's to is a look-alike's.
+fn before_prefers_prediction(
+    before: &[[f64; 2]],
+    points: &[[f64; 2]],
+    guess: Pose2,
+    pose: Pose2,
+    o: &MapperOptions,
+) -> bool {
+    if before.len() < recovery_points(o) {
+        return false;
+    }
+    let field = LikelihoodField::new(before, o.resolution, o.sigma, 1.0);
+    score(&field, points, guess) >= score(&field, points, pose) + RECOVERY_MARGIN
+}
+
+/// The fewest points a scan must have to be searched by [`recover`]: [`RECOVERY_POINTS`] at
+/// cells of 5 cm or finer; at coarser ones, as much wall. A scan keeps one point per cell, so
+/// at coarser cells the same walls are fewer points (at 10 cm, half: spins in small rooms were
+/// never recovered). (At finer cells the beams' spacing, not the cells, decides how many
+/// points a wall gives: as many points.)
+fn recovery_points(o: &MapperOptions) -> usize {
+    RECOVERY_POINTS.min((RECOVERY_POINTS as f64 * 0.05 / o.resolution).round() as usize)
+}
+
 /// A poor match `m`, or one whose heading is at the edge of its window, may be the odometry's
 /// failure, not the scan's (a turn on the spot it missed, a wheel that slipped): search the
 /// headings within
@@ -1417,13 +1462,8 @@ fn recover(
     // A best heading at the window's edge is the top of a slope, not a peak: the odometry
     // may have erred by more than the window allows, however well the edge fits.
     let at_edge = normalize_angle(m.pose.theta - guess.theta).abs() >= 0.9 * window.angular;
-    // A scan of a few points fits anywhere: too few to search a quarter turn with. A scan
-    // keeps one point per cell, so at cells coarser than 5 cm the same walls are fewer points
-    // (at 10 cm, half: spins in small rooms were never recovered); there, as much wall is
-    // asked for, not as many points. (At finer cells the beams' spacing, not the cells,
-    // decides how many points a wall gives: as many points.)
-    let few = RECOVERY_POINTS.min((RECOVERY_POINTS as f64 * 0.05 / o.resolution).round() as usize);
-    if (m.score >= good && !at_edge) || points.len() < few {
+    // A scan of a few points fits anywhere: too few to search a quarter turn with.
+    if (m.score >= good && !at_edge) || points.len() < recovery_points(o) {
         return None;
     }
     let wide = Window { linear: window.linear.max(0.5), angular: o.recovery_turn };
@@ -1449,21 +1489,14 @@ fn recover(
         return None;
     }
     let anchor = Pose2::new(guess.x, guess.y, r.pose.theta);
-    // The scan before this one, alone, holds none of the map's look-alikes: where it overlaps
-    // this one, it tells the turn between the two. If it fits this scan at the odometry's
-    // heading clearly better than at the found one, the odometry was right (hall-ring with a
-    // scan every second: a quarter turn the scan before fits not at all, the odometry's 0.82;
-    // intel-drift-hard's missed turns fit it as well or better at the found heading).
-    if previous.len() >= few {
-        let before = LikelihoodField::new(previous, o.resolution, o.sigma, window.linear + 1.0);
-        let pooled = before.max_pooled(4);
-        let odometry = correlative(&before, &pooled, points, guess, window, 6);
-        let found = correlative(&before, &pooled, points, anchor, window, 6);
-        if odometry.score >= found.score + RECOVERY_MARGIN {
-            return None;
-        }
+    // The scan before (hall-ring with a scan every second: a quarter turn it fits not at all,
+    // the odometry's heading 0.82; intel-drift-hard's missed turns fit it as well or better
+    // where they are found).
+    let found = correlative(field, coarse, points, anchor, window, 6);
+    if before_prefers_prediction(previous, points, guess, found.pose, o) {
+        return None;
     }
-    Some((anchor, correlative(field, coarse, points, anchor, window, 6)))
+    Some((anchor, found))
 }
 
 /// `points` (robot frame) placed in the world at `pose`.
@@ -1790,6 +1823,21 @@ mod tests {
         // It fits this scan where the odometry has it: the map's fit a third of a turn away is
         // a look-alike, whatever its score.
         assert_eq!(recover(&field, &coarse, &scan, guess, 0.0, window, &m, &o, &before(guess)), None);
+    }
+
+    #[test]
+    fn the_odometry_gate_is_its_noise_over_the_interval() {
+        // A metre's drive: 0.12 m and 1.4° by the model.
+        let h = odometry_information(&Pose2::new(1.0, 0.0, 0.0));
+        let guess = Pose2::new(3.0, 4.0, 1.0);
+        let off = |x: f64, y: f64, theta: f64| guess.compose(&Pose2::new(x, y, theta));
+        assert!(!beyond_odometry(guess, off(0.0, 0.3, 0.0), &h), "2.5 σ aside");
+        assert!(beyond_odometry(guess, off(0.0, 0.5, 0.0), &h), "4.2 σ aside");
+        assert!(!beyond_odometry(guess, off(0.25, 0.0, 0.04), &h));
+        assert!(beyond_odometry(guess, off(0.0, 0.0, 8f64.to_radians()), &h), "5.6 σ turned");
+        // Over 5 m of driving, half a metre is within the odometry's reach.
+        let h = odometry_information(&Pose2::new(5.0, 0.0, 0.0));
+        assert!(!beyond_odometry(guess, off(0.0, 0.5, 0.0), &h));
     }
 
     #[test]

@@ -321,6 +321,20 @@ fn a_scan_into_new_space_does_not_overturn_the_odometry() {
     }
 }
 
+/// hall-ring with a scan every 2 s: entering the hall at 60 s, a scan sees mostly space the
+/// map has not seen, and a part of it fits the corridor behind 0.4 m aside and 8° turned
+/// (a score of 0.34, where the odometry, right to 0.2°, is out by 7 of its standard
+/// deviations). Matched there, the map bent (1.5 m off in 200 s); the scan before fits this one
+/// at the odometry's prediction (0.44 against 0.19), and the match is not taken.
+#[test]
+fn a_poor_match_far_from_the_odometry_that_the_scan_before_contradicts_is_not_taken() {
+    let records = run_world("hall-ring", 200.0);
+    let (mapper, truth, odo) = map_with(&records, 20, false);
+    let (slam, dead) = errors(&mapper, &truth, &odo);
+    println!("hall-ring, a scan every 2 s: SLAM ATE {:.3} m, odometry {:.3} m", slam.rmse, dead.rmse);
+    assert!(slam.rmse < 1.0, "{} m", slam.rmse);
+}
+
 /// A scan every 3 s in `seed-test1`: some scans see, a metre on, nothing the map has seen
 /// where the odometry puts them, and a look-alike 0.7 m back; matched there, the map ran
 /// 0.29 m off (the odometry 0.06). A match that finds known space only away from where the
