@@ -671,18 +671,24 @@ impl Mapper {
                 }
                 None => {
                     let m = correlative(field, coarse, &points, guess, window, 6);
-                    let previous = self.scan_before(k);
-                    let (m, anchor, recovered) =
-                        match recover(field, coarse, &points, guess, dist, window, &m, &o, &previous) {
-                            Some((anchor, m)) => {
-                                self.stats.recoveries += 1;
-                                // The odometry's heading is not to be trusted for this interval.
-                                h_odom[(2, 2)] = weak_prior(points.len())[(2, 2)] * 10.0;
-                                h_prior[(2, 2)] = h_odom[(2, 2)];
-                                (m, anchor, true)
-                            }
-                            None => (m, guess, false),
-                        };
+                    // A turn the scan before fits worse than the odometry's is not taken
+                    // (hall-ring with a scan every second: a quarter turn it fits not at all,
+                    // the odometry's heading 0.82; intel-drift-hard's missed turns fit it as
+                    // well or better where they are found).
+                    let turn =
+                        recover(field, coarse, &points, guess, dist, window, &m, &o).filter(|(_, found)| {
+                            !before_prefers_prediction(&self.scan_before(k), &points, guess, found.pose, &o)
+                        });
+                    let (m, anchor, recovered) = match turn {
+                        Some((anchor, m)) => {
+                            self.stats.recoveries += 1;
+                            // The odometry's heading is not to be trusted for this interval.
+                            h_odom[(2, 2)] = weak_prior(points.len())[(2, 2)] * 10.0;
+                            h_prior[(2, 2)] = h_odom[(2, 2)];
+                            (m, anchor, true)
+                        }
+                        None => (m, guess, false),
+                    };
                     (refine(field, &points, m.pose, anchor, h_prior / 10.0, 15), recovered)
                 }
             };
@@ -759,8 +765,8 @@ impl Mapper {
         }
     }
 
-    /// The scan before scan `k` in the world, for [`recover`] to ask; none if the odometry
-    /// alone placed it: after a turn the odometry missed there, it would vouch for the wrong
+    /// The scan before scan `k` in the world, for [`before_prefers_prediction`] to ask; none
+    /// if the odometry alone placed it: after a turn the odometry missed there, it would vouch for the wrong
     /// heading at every scan after.
     fn scan_before(&self, k: usize) -> Vec<[f64; 2]> {
         match k.checked_sub(1).map(|j| &self.nodes[j]) {
@@ -1443,9 +1449,8 @@ fn recovery_points(o: &MapperOptions) -> usize {
 /// the known half. With the heading found, the position is searched again about the
 /// odometry's in the usual window (along a corridor the wide search's position is any): so a
 /// heading is taken only where an error growing evenly along the interval (`travelled`
-/// metres, by the odometry) would have left the position within that window, and only where
-/// `previous` (the scan before, in the world) does not clearly fit the odometry's heading
-/// better. Returns the new anchor (the odometry's position, the found heading) and its match.
+/// metres, by the odometry) would have left the position within that window. (The caller
+/// asks the scan before too: [`before_prefers_prediction`].) Returns the new anchor (the odometry's position, the found heading) and its match.
 #[allow(clippy::too_many_arguments)]
 fn recover(
     field: &LikelihoodField,
@@ -1456,7 +1461,6 @@ fn recover(
     window: Window,
     m: &Match,
     o: &MapperOptions,
-    previous: &[[f64; 2]],
 ) -> Option<(Pose2, Match)> {
     let good = o.recovery_score;
     // A best heading at the window's edge is the top of a slope, not a peak: the odometry
@@ -1489,14 +1493,7 @@ fn recover(
         return None;
     }
     let anchor = Pose2::new(guess.x, guess.y, r.pose.theta);
-    // The scan before (hall-ring with a scan every second: a quarter turn it fits not at all,
-    // the odometry's heading 0.82; intel-drift-hard's missed turns fit it as well or better
-    // where they are found).
-    let found = correlative(field, coarse, points, anchor, window, 6);
-    if before_prefers_prediction(previous, points, guess, found.pose, o) {
-        return None;
-    }
-    Some((anchor, found))
+    Some((anchor, correlative(field, coarse, points, anchor, window, 6)))
 }
 
 /// `points` (robot frame) placed in the world at `pose`.
@@ -1763,13 +1760,13 @@ mod tests {
         assert!(m.score >= o.recovery_score, "the edge fits well: {m:?}");
         assert!((m.pose.theta - guess.theta).abs() >= 0.9 * window.angular, "at the edge: {m:?}");
         let (anchor, found) =
-            recover(&field, &coarse, &scan, guess, 0.0, window, &m, &o, &[]).expect("searched beyond");
+            recover(&field, &coarse, &scan, guess, 0.0, window, &m, &o).expect("searched beyond");
         assert!((anchor.theta - truth.theta).abs() < 0.01, "{anchor:?}");
         assert!((found.pose.theta - truth.theta).abs() < 0.01 && found.score > m.score, "{found:?} {m:?}");
         // Well inside the window, a match that fits well is left alone.
         let near = Pose2::new(truth.x, truth.y, truth.theta - 0.1);
         let m = correlative(&field, &coarse, &scan, near, window, 6);
-        assert_eq!(recover(&field, &coarse, &scan, near, 0.0, window, &m, &o, &[]), None);
+        assert_eq!(recover(&field, &coarse, &scan, near, 0.0, window, &m, &o), None);
     }
 
     #[test]
@@ -1789,7 +1786,7 @@ mod tests {
             let coarse = field.max_pooled(4);
             let m = correlative(&field, &coarse, &scan, guess, window, 6);
             assert!(m.score < o.recovery_score, "at {resolution}: {m:?}");
-            recover(&field, &coarse, &scan, guess, travelled, window, &m, &o, &[])
+            recover(&field, &coarse, &scan, guess, travelled, window, &m, &o)
         };
         let (anchor, _) = recovered(0.1, 0.0).expect("at 10 cm cells, 40 points are enough wall");
         assert!((anchor.theta - truth.theta).abs() < 0.05, "{anchor:?}");
@@ -1814,15 +1811,17 @@ mod tests {
         let field = LikelihoodField::new(&walls, o.resolution, o.sigma, 1.5).with_unknown(&rays);
         let coarse = field.max_pooled(4);
         let m = correlative(&field, &coarse, &scan, guess, window, 6);
+        let (anchor, found) = recover(&field, &coarse, &scan, guess, 0.0, window, &m, &o).expect("the map");
+        assert!((anchor.theta - truth.theta).abs() < 0.05, "{anchor:?}");
         // The scan before, seen from `at`, as the mapper holds it: in the world.
         let before = |at: Pose2| in_world(&scan, at);
         // Taken on the spot before the turn the odometry missed, it fits this scan turned.
-        let (anchor, _) = recover(&field, &coarse, &scan, guess, 0.0, window, &m, &o, &before(truth))
-            .expect("the scan before agrees with the turn");
-        assert!((anchor.theta - truth.theta).abs() < 0.05, "{anchor:?}");
+        assert!(!before_prefers_prediction(&before(truth), &scan, guess, found.pose, &o));
         // It fits this scan where the odometry has it: the map's fit a third of a turn away is
         // a look-alike, whatever its score.
-        assert_eq!(recover(&field, &coarse, &scan, guess, 0.0, window, &m, &o, &before(guess)), None);
+        assert!(before_prefers_prediction(&before(guess), &scan, guess, found.pose, &o));
+        // Too few points before to tell.
+        assert!(!before_prefers_prediction(&before(guess)[..10], &scan, guess, found.pose, &o));
     }
 
     #[test]
@@ -1899,7 +1898,7 @@ mod tests {
         let window = o.window.widened(&Pose2::new(0.1, 0.0, 0.2));
         let m = correlative(&field, &coarse, &scan, guess, window, 6);
         assert!(m.score < 0.3, "{m:?}");
-        match recover(&field, &coarse, &scan, guess, 0.1, window, &m, &o, &[]) {
+        match recover(&field, &coarse, &scan, guess, 0.1, window, &m, &o) {
             None => {}
             Some((anchor, m)) => panic!("turned to {anchor:?} ({m:?}): the odometry's heading was right"),
         }
