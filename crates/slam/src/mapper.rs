@@ -677,7 +677,15 @@ impl Mapper {
                     // well or better where they are found).
                     let turn =
                         recover(field, coarse, &points, guess, dist, window, &m, &o).filter(|(_, found)| {
-                            !before_prefers_prediction(&self.scan_before(k), &points, guess, found.pose, &o)
+                            let before = self.scan_before(k);
+                            !before_prefers_prediction(
+                                &before,
+                                &points,
+                                guess,
+                                found.pose,
+                                RECOVERY_MARGIN,
+                                &o,
+                            )
                         });
                     let (m, anchor, recovered) = match turn {
                         Some((anchor, m)) => {
@@ -696,12 +704,13 @@ impl Mapper {
             // some only away from there (a look-alike a metre back), is no measure of the
             // motion: as for a recovery. Nor is a match that does not fit well, far beyond the
             // odometry's noise from its prediction, where the scan before fits the prediction
-            // clearly better (a scan entering a hall, slid 0.4 m and turned 8° onto a part of
-            // the corridor behind).
+            // better (a scan entering a hall, slid 0.4 m and turned 8° onto a part of the
+            // corridor behind; one slid 0.8 m along a corridor onto a look-alike door). A
+            // recovered turn, which fits well, is refused only by a margin.
             let look_alike = !recovered
                 && m.score < o.recovery_score
                 && beyond_odometry(guess, m.pose, &h_prior)
-                && before_prefers_prediction(&self.scan_before(k), &points, guess, m.pose, &o);
+                && before_prefers_prediction(&self.scan_before(k), &points, guess, m.pose, 0.0, &o);
             if m.score > 0.3 && !look_alike && overlaps_at_prediction(field, &points, guess, m.pose) {
                 pose = m.pose;
                 matched = true;
@@ -1413,7 +1422,7 @@ fn beyond_odometry(guess: Pose2, pose: Pose2, h: &nalgebra::Matrix3<f64>) -> boo
 }
 
 /// Whether `before` (the scan before, in the world: [`Mapper::scan_before`]) fits `points` at
-/// the odometry's prediction `guess` by [`RECOVERY_MARGIN`] better than at `pose`. The scan
+/// the odometry's prediction `guess` by more than `margin` better than at `pose`. The scan
 /// before, alone, holds none of the map's look-alikes: where it overlaps this one, it tells
 /// the motion between the two; a pose it prefers the odometry's to is a look-alike's.
 fn before_prefers_prediction(
@@ -1421,13 +1430,14 @@ fn before_prefers_prediction(
     points: &[[f64; 2]],
     guess: Pose2,
     pose: Pose2,
+    margin: f64,
     o: &MapperOptions,
 ) -> bool {
     if before.len() < recovery_points(o) {
         return false;
     }
     let field = LikelihoodField::new(before, o.resolution, o.sigma, 1.0);
-    score(&field, points, guess) >= score(&field, points, pose) + RECOVERY_MARGIN
+    score(&field, points, guess) > score(&field, points, pose) + margin
 }
 
 /// The fewest points a scan must have to be searched by [`recover`]: [`RECOVERY_POINTS`] at
@@ -1816,12 +1826,14 @@ mod tests {
         // The scan before, seen from `at`, as the mapper holds it: in the world.
         let before = |at: Pose2| in_world(&scan, at);
         // Taken on the spot before the turn the odometry missed, it fits this scan turned.
-        assert!(!before_prefers_prediction(&before(truth), &scan, guess, found.pose, &o));
+        assert!(!before_prefers_prediction(&before(truth), &scan, guess, found.pose, RECOVERY_MARGIN, &o));
         // It fits this scan where the odometry has it: the map's fit a third of a turn away is
         // a look-alike, whatever its score.
-        assert!(before_prefers_prediction(&before(guess), &scan, guess, found.pose, &o));
+        assert!(before_prefers_prediction(&before(guess), &scan, guess, found.pose, RECOVERY_MARGIN, &o));
         // Too few points before to tell.
-        assert!(!before_prefers_prediction(&before(guess)[..10], &scan, guess, found.pose, &o));
+        assert!(!before_prefers_prediction(&before(guess)[..10], &scan, guess, found.pose, 0.0, &o));
+        // Where it fits both alike, only a margin tells.
+        assert!(!before_prefers_prediction(&before(guess), &scan, guess, guess, 0.0, &o));
     }
 
     #[test]
