@@ -328,11 +328,23 @@ fn a_scan_into_new_space_does_not_overturn_the_odometry() {
 /// at the odometry's prediction (0.44 against 0.19), and the match is not taken.
 #[test]
 fn a_poor_match_far_from_the_odometry_that_the_scan_before_contradicts_is_not_taken() {
-    let records = run_world("hall-ring", 200.0);
-    let (mapper, truth, odo) = map_with(&records, 20, false);
+    let ate = thinned_ate("hall-ring", 200.0, 20);
+    assert!(ate < 1.0, "{ate} m");
+}
+
+/// The ATE RMSE of `seconds` of `world` mapped with every `every`th scan (the simulator's 10 a
+/// second), printed with the odometry's alone.
+fn thinned_ate(world: &str, seconds: f64, every: usize) -> f64 {
+    let records = run_world(world, seconds);
+    let (mapper, truth, odo) = map_with(&records, every, false);
     let (slam, dead) = errors(&mapper, &truth, &odo);
-    println!("hall-ring, a scan every 2 s: SLAM ATE {:.3} m, odometry {:.3} m", slam.rmse, dead.rmse);
-    assert!(slam.rmse < 1.0, "{} m", slam.rmse);
+    println!(
+        "{world}, a scan every {} s: SLAM ATE {:.3} m, odometry {:.3} m",
+        every / 10,
+        slam.rmse,
+        dead.rmse
+    );
+    slam.rmse
 }
 
 /// A scan every 3 s in `seed-test1`: some scans see, a metre on, nothing the map has seen
@@ -341,11 +353,8 @@ fn a_poor_match_far_from_the_odometry_that_the_scan_before_contradicts_is_not_ta
 /// odometry puts the scan, where it has next to none, keeps the odometry.
 #[test]
 fn a_scan_on_no_known_space_is_not_slid_onto_a_look_alike() {
-    let records = run_world("seed-test1", 45.0);
-    let (mapper, truth, odo) = map_with(&records, 30, false);
-    let (slam, dead) = errors(&mapper, &truth, &odo);
-    println!("seed-test1, a scan every 3 s: SLAM ATE {:.3} m, odometry {:.3} m", slam.rmse, dead.rmse);
-    assert!(slam.rmse < 0.1, "{} m", slam.rmse);
+    let ate = thinned_ate("seed-test1", 45.0, 30);
+    assert!(ate < 0.1, "{ate} m");
 }
 
 /// The last pass refines each key scan with a weak prior: along a corridor, which the scan
