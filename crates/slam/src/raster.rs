@@ -23,7 +23,7 @@ pub fn line(x0: i64, y0: i64, x1: i64, y1: i64, mut visit: impl FnMut(i64, i64))
     }
 }
 
-/// [`line`] on a grid `width` cells wide with both ends on it: `visit` gets each cell's
+/// [`line()`] on a grid `width` cells wide with both ends on it: `visit` gets each cell's
 /// row-major index. The same cells in the same order, walked along the major axis (a step of
 /// it every cell, of the other where the error says), one branch a cell instead of three.
 pub fn line_indices(x0: usize, y0: usize, x1: usize, y1: usize, width: usize, mut visit: impl FnMut(usize)) {

@@ -1,0 +1,410 @@
+//! Loop closures found online: each scan, once the robot has moved on, matched against the map
+//! of the old scans nearest it, in a window the graph's uncertainty bounds (wider, to be
+//! confirmed, when nothing fits and the graph is unsure by more).
+
+use rfidbot_msgs::{Pose2, normalize_angle};
+
+use super::{Mapper, MapperOptions, Tentative, translation_conditioning};
+use crate::graph::{Edge, diagonal, in_frame, optimize};
+use crate::likelihood::{Bounds, LikelihoodField, Segment};
+use crate::matcher::{Window, correlative, hessian, refine, weak_prior};
+use crate::uncertainty::Uncertainty;
+
+impl Mapper {
+    /// The search window for a closure between two scans whose relative uncertainty is `u`
+    /// (`None`: no path joins them): three standard deviations, within the options' bounds.
+    fn loop_window(&self, u: Option<Uncertainty>, hi: Window) -> Window {
+        let lo = self.options.loop_window_min;
+        match u {
+            Some(u) => {
+                let (sp, sh) = u.sigma();
+                Window {
+                    linear: (3.0 * sp).clamp(lo.linear, hi.linear),
+                    angular: (3.0 * sh).clamp(lo.angular, hi.angular),
+                }
+            }
+            None => hi,
+        }
+    }
+
+    pub(super) fn try_loop_closure(&mut self) {
+        let o = self.options.clone();
+        let k = self.nodes.len() - 1;
+        // Search again only once the robot has moved on (a dense log's scans, 10 a second,
+        // would search the same place over and over).
+        let moved = self.nodes[k].travel - self.last_search_travel;
+        if k < o.loop_min_gap
+            || self.nodes[k].points.len() < 20
+            || self.since_loop < 3
+            || moved < o.loop_search_every
+        {
+            return;
+        }
+        self.last_search_travel = self.nodes[k].travel;
+        let me = self.nodes[k].pose;
+        // The nearest old scan.
+        let travel = self.nodes[k].travel;
+        let candidate = (0..k - o.loop_min_gap)
+            .filter(|&j| travel - self.nodes[j].travel >= o.loop_min_travel)
+            .map(|j| (j, (self.nodes[j].pose.x - me.x).hypot(self.nodes[j].pose.y - me.y)))
+            .filter(|(_, d)| *d < o.loop_radius)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        let Some((j, _)) = candidate else { return };
+        // Its map: key scans about it along the path, up to `loop_map_travel` metres each
+        // way, about evenly spaced (a dense log's key scans are centimetres apart; the map
+        // must span metres to be told from a look-alike), none of the last few metres.
+        let end = self.keys.partition_point(|&i| i < k - o.loop_min_gap / 2);
+        let at = self.keys.partition_point(|&i| i < j);
+        if at >= end {
+            return;
+        }
+        let spacing = o.loop_map_travel / o.loop_map_scans.max(1) as f64;
+        let (before, after) = self.keys_about(at, end, o.loop_map_scans, spacing, o.loop_map_travel);
+        let mut keys: Vec<usize> = before.into_iter().rev().collect();
+        keys.push(self.keys[at]);
+        keys.extend(after);
+        let keys = &keys[..];
+        let (map, seen) = self.world_map(keys);
+        if map.len() < 50 {
+            return;
+        }
+        // One search of the graph for both windows (it visits most of the graph when `j` is a
+        // loop back).
+        let uncertainty = self.adjacency.between(j, k);
+        let window = self.loop_window(uncertainty, o.loop_window);
+        let points = &self.nodes[k].points;
+        let field = closure_field(&map, &seen, points, me, window, &o);
+        let coarse = field.max_pooled(4);
+        // The spread is measured within the window, so a narrow window asks for a narrower
+        // spread: a quarter of the window at most.
+        let max_spread = o.loop_max_spread.min(window.linear / 4.0);
+        let (pose, information) =
+            match closure_search(&field, &coarse, points, me, window, true, max_spread, &o) {
+                Ok(found) => found,
+                Err(why) => {
+                    self.stats.loops_rejected += 1;
+                    // Nothing fits in the window, and the graph is unsure by more than it: search
+                    // wider (once per confirmation's spacing of travel), to be confirmed.
+                    let due = self.nodes[k].travel - self.last_wide_travel >= o.loop_map_travel / 2.0;
+                    if why != Rejection::NotFound || !due {
+                        return;
+                    }
+                    let wide = self.loop_window(uncertainty, o.loop_window_wide);
+                    if wide.linear > window.linear || wide.angular > window.angular {
+                        self.last_wide_travel = self.nodes[k].travel;
+                        self.try_wide_closure(j, k, &map, &seen, wide);
+                    }
+                    return;
+                }
+            };
+        self.stats.loops_accepted += 1;
+        self.since_loop = 0;
+        // The edge: scan k seen from scan j, through the closure's pose of k.
+        let measurement = self.nodes[j].pose.between(&pose);
+        // How far the closure is from where the graph already has scan k: squared, in its own
+        // standard deviations.
+        let r = self.nodes[k].pose.between(&pose);
+        let r = nalgebra::Vector3::new(r.x, r.y, r.theta);
+        let disagreement = r.dot(&(information * r));
+        self.push_edge(Edge { from: j, to: k, measurement, information, robust: true });
+        if disagreement < o.loop_settled {
+            self.stats.loops_settled += 1;
+            return;
+        }
+        let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
+        optimize(&mut poses, &self.edges, 3, 3.0);
+        self.stats.optimizations += 1;
+        self.generation += 1;
+        for (n, p) in self.nodes.iter_mut().zip(poses) {
+            n.pose = p;
+        }
+    }
+
+    /// A closure of scan `k` with `j`'s map (`map`, `seen`) searched in a `wide` window: held
+    /// until the next one confirms it (see [`MapperOptions::loop_window_wide`]), then both
+    /// join the graph and it is optimised. Without the robust kernel: confirmed, they are
+    /// trusted, and the kernel would all but ignore a closure metres from the graph's poses.
+    fn try_wide_closure(&mut self, j: usize, k: usize, map: &[[f64; 2]], seen: &[Segment], wide: Window) {
+        let o = &self.options;
+        let me = self.nodes[k].pose;
+        let field = closure_field(map, seen, &self.nodes[k].points, me, wide, o);
+        let coarse = field.max_pooled(4);
+        let max_spread = o.loop_max_spread.min(wide.linear / 4.0);
+        let Ok((pose, information)) =
+            closure_search(&field, &coarse, &self.nodes[k].points, me, wide, true, max_spread, o)
+        else {
+            return;
+        };
+        // In the window's outer quarter a match is more likely the top of a slope than a peak.
+        let d = me.between(&pose);
+        if (pose.x - me.x).abs().max((pose.y - me.y).abs()) > 0.75 * wide.linear
+            || d.theta.abs() > 0.75 * wide.angular
+        {
+            return;
+        }
+        let edge = Edge {
+            from: j,
+            to: k,
+            measurement: self.nodes[j].pose.between(&pose),
+            information,
+            robust: false,
+        };
+        let found = Tentative {
+            edge,
+            correction: pose.compose(&me.inverse()),
+            travel: self.nodes[k].travel,
+            candidate_travel: self.nodes[j].travel,
+            generation: self.generation,
+        };
+        let agree = o.loop_confirm_agreement;
+        let confirms = |t: &Tentative| {
+            let d = t.correction.compose(&me).between(&pose);
+            t.generation == self.generation
+                && found.travel - t.travel <= o.loop_confirm_travel
+                && (found.candidate_travel - t.candidate_travel).abs() >= o.loop_map_travel / 2.0
+                && d.x.hypot(d.y) <= agree.linear
+                && d.theta.abs() <= agree.angular
+        };
+        match self.tentative.take() {
+            Some(t) if confirms(&t) => {
+                self.push_edge(t.edge);
+                self.push_edge(found.edge);
+                self.stats.loops_accepted += 2;
+                self.stats.loops_wide += 2;
+                self.since_loop = 0;
+                let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
+                optimize(&mut poses, &self.edges, 10, 3.0);
+                self.stats.optimizations += 1;
+                self.generation += 1;
+                for (n, p) in self.nodes.iter_mut().zip(poses) {
+                    n.pose = p;
+                }
+            }
+            _ => self.tentative = Some(found),
+        }
+    }
+}
+
+/// Why a loop closure's match was rejected.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Rejection {
+    /// Nothing in the window fits well enough, or the best lies beyond it: the truth may be
+    /// farther away than the window reaches.
+    NotFound,
+    /// Poses far apart fit nearly as well, or the match pins too little (a corridor).
+    Ambiguous,
+}
+
+/// The field of a closure's map (walls `map`, seen `seen`) for matching `points` about `guess`
+/// in `window`: only where they can land (the whole map's field is a few times larger).
+fn closure_field(
+    map: &[[f64; 2]],
+    seen: &[Segment],
+    points: &[[f64; 2]],
+    guess: Pose2,
+    window: Window,
+    o: &MapperOptions,
+) -> LikelihoodField {
+    let margin = window.linear + 1.0;
+    match landing(points, guess, window) {
+        Some(keep) => LikelihoodField::cropped(map, o.resolution, o.sigma, margin, keep),
+        None => LikelihoodField::new(map, o.resolution, o.sigma, margin),
+    }
+    .with_unknown(seen)
+}
+
+/// Where `points` (robot frame) can land when matched about `guess` in `window`: the search
+/// goes a coarse step past the window's edges (turns of up to 0.04 rad) and the refinement
+/// moves on from its best, so turns 0.1 rad past it and shifts a metre past it are held.
+pub(super) fn landing(points: &[[f64; 2]], guess: Pose2, window: Window) -> Option<Bounds> {
+    let turn = window.angular + 0.1;
+    let reach = points.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max);
+    let at = |theta: f64| {
+        let (s, c) = theta.sin_cos();
+        points.iter().map(move |p| [guess.x + c * p[0] - s * p[1], guess.y + s * p[0] + c * p[1]])
+    };
+    let ends = at(guess.theta - turn).chain(at(guess.theta)).chain(at(guess.theta + turn));
+    // Each point's arc bulges from the chords between those three by its sagitta at most.
+    let sagitta = reach * (1.0 - (turn / 2.0).cos());
+    Bounds::of(ends).map(|b| b.grown(window.linear + 1.0 + sagitta))
+}
+
+/// A loop-closure match of `points` about `guess` in `window` against `field`: the correlative
+/// search, its refinement, and the gates. An ambiguous match (poses far apart score nearly as
+/// well, a spread over `max_spread`: a featureless corridor, a row of identical doors) would
+/// assert a place it cannot tell: not a closure; nor is one that scores under the loop score,
+/// or whose scan pins one direction far less than the other (the weakest translational
+/// information under [`MapperOptions::loop_min_conditioning`] of the strongest: only a
+/// corridor's side walls on the map's known part); nor, when the window is `bounded` by the
+/// graph's uncertainty, one outside it. Returns the matched pose and the edge's information.
+/// (The Hessian only for a match that passed the cheaper tests.) The error says why a match
+/// was rejected.
+///
+/// The refinement is kept only when it scores about as well as the search's pose (within
+/// [`REFINED_SLACK`]). With only a weak prior to hold it, Gauss–Newton can walk off the
+/// search's peak onto a pose that fits part of the scan better and moves the rest onto
+/// unknown space, which its cost (the mean over the points on known space) does not count
+/// against it: from a few metres away, a closure in the Intel map fitted 110 of 172 points at
+/// the truth, the refinement 22 cm off fitted 67 and was taken.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn closure_search(
+    field: &LikelihoodField,
+    coarse: &LikelihoodField,
+    points: &[[f64; 2]],
+    guess: Pose2,
+    window: Window,
+    bounded: bool,
+    max_spread: f64,
+    o: &MapperOptions,
+) -> Result<(Pose2, nalgebra::Matrix3<f64>), Rejection> {
+    let found = correlative(field, coarse, points, guess, window, 8);
+    let refined = refine(field, points, found.pose, found.pose, weak_prior(points.len()), 20);
+    let m = if refined.score >= found.score - REFINED_SLACK { refined } else { found };
+    // The search's grid reaches a little past the window; when the window is the graph's
+    // uncertainty, a best match out there is farther than it allows: the top of a slope
+    // (along a corridor, towards where more of the scan overlaps the map), not a peak.
+    let outside = bounded
+        && ((m.pose.x - guess.x).abs() > window.linear
+            || (m.pose.y - guess.y).abs() > window.linear
+            || normalize_angle(m.pose.theta - guess.theta).abs() > window.angular);
+    if m.score < o.loop_score || outside {
+        return Err(Rejection::NotFound);
+    }
+    if found.spread > max_spread {
+        return Err(Rejection::Ambiguous);
+    }
+    let h = hessian(field, points, m.pose);
+    if translation_conditioning(&h) < o.loop_min_conditioning {
+        return Err(Rejection::Ambiguous);
+    }
+    Ok((m.pose, closure_information(&h, found.spread, m.pose.theta)))
+}
+
+/// How much lower than the correlative search's pose a closure's refinement may score and be
+/// kept: the refinement fits between cells, the score is taken at their centres, and a right
+/// refinement scores within a few hundredths of its start (on the simulated logs within 0.01;
+/// the ones that walked off, 0.06–0.41 lower).
+const REFINED_SLACK: f64 = 0.05;
+
+/// A loop closure's information in its edge's frame: as sure of the position as the match's
+/// spread allows (a corridor's closure pins little) in the direction its Hessian pins best,
+/// less in the others in proportion (along a corridor, as little as the conditioning gate
+/// lets through); about a degree in heading.
+fn closure_information(h: &nalgebra::Matrix3<f64>, spread: f64, theta: f64) -> nalgebra::Matrix3<f64> {
+    let best = 1.0 / spread.max(0.03).powi(2);
+    let xy = h.fixed_view::<2, 2>(0, 0).into_owned();
+    let strongest = xy.symmetric_eigenvalues().max();
+    let shape = if strongest > 0.0 { xy / strongest } else { nalgebra::Matrix2::identity() };
+    let mut world = diagonal(0.0, 0.0, 4000.0);
+    world.fixed_view_mut::<2, 2>(0, 0).copy_from(&(shape * best));
+    in_frame(&world, theta)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph::diagonal;
+    use crate::mapper::Node;
+    use crate::mapper::test_rooms::{room_fields, room_seen_from};
+    use nalgebra::Matrix3;
+    use rfidbot_msgs::{LaserScan, Time};
+
+    /// Two old scans (a pass through the room) and two new ones the graph has 1.5 m and 3°
+    /// off, as after a long stretch of odometry alone.
+    fn a_pass_and_a_late_return(error: Pose2) -> (Mapper, Vec<[f64; 2]>, Vec<Segment>, [Pose2; 4]) {
+        let truth = [
+            Pose2::new(2.0, 1.5, 0.3),
+            Pose2::new(3.0, 1.8, 0.2),
+            Pose2::new(2.2, 1.6, 0.25),
+            Pose2::new(3.1, 1.7, 0.35),
+        ];
+        let mut mapper = Mapper::new(MapperOptions::default());
+        let (walls, _) = room_seen_from(truth[0]);
+        let mut seen = Vec::new();
+        for (i, t) in truth.iter().enumerate() {
+            let (_, scan) = room_seen_from(*t);
+            seen.extend(walls.iter().map(|w| ([t.x, t.y], *w)));
+            let pose = if i < 2 { *t } else { error.compose(t) };
+            let travel = [0.0, 3.0, 50.0, 53.0][i];
+            mapper.nodes.push(Node {
+                time: Time::from_secs_f64(i as f64),
+                pose,
+                odom: pose,
+                points: scan,
+                scan: LaserScan::default(),
+                travel,
+                matched: true,
+            });
+        }
+        for i in 0..3 {
+            let measurement = mapper.nodes[i].pose.between(&mapper.nodes[i + 1].pose);
+            // Between the pass and the return, a long stretch of odometry: metres uncertain.
+            let information = if i == 1 { diagonal(0.5, 0.5, 20.0) } else { diagonal(100.0, 100.0, 400.0) };
+            mapper.push_edge(Edge { from: i, to: i + 1, measurement, information, robust: false });
+        }
+        (mapper, walls, seen, truth)
+    }
+
+    #[test]
+    fn a_wide_closure_waits_for_a_second_that_agrees() {
+        let error = Pose2::new(1.5, -0.4, 0.05);
+        let wide = Window { linear: 3.0, angular: 0.3 };
+        // Confirmed: both closures ask the same correction, against two stretches of the pass.
+        let (mut m, walls, seen, truth) = a_pass_and_a_late_return(error);
+        m.try_wide_closure(0, 2, &walls, &seen, wide);
+        assert!(m.tentative.is_some() && m.edges.len() == 3, "held, not yet in the graph");
+        m.try_wide_closure(1, 3, &walls, &seen, wide);
+        assert_eq!(m.stats.loops_wide, 2);
+        assert_eq!(m.edges.len(), 5);
+        for k in [2, 3] {
+            let p = m.nodes[k].pose;
+            assert!(
+                (p.x - truth[k].x).hypot(p.y - truth[k].y) < 0.1,
+                "scan {k} at {p:?}, truly {:?}",
+                truth[k]
+            );
+        }
+        // Against the same stretch twice, it is one piece of evidence: no confirmation.
+        let (mut m, walls, seen, _) = a_pass_and_a_late_return(error);
+        m.try_wide_closure(0, 2, &walls, &seen, wide);
+        m.try_wide_closure(0, 3, &walls, &seen, wide);
+        assert_eq!((m.stats.loops_wide, m.edges.len()), (0, 3));
+        // A second closure asking another correction does not confirm the first.
+        let (mut m, walls, seen, _) = a_pass_and_a_late_return(error);
+        m.try_wide_closure(0, 2, &walls, &seen, wide);
+        m.nodes[3].pose = Pose2::new(0.8, 0.6, -0.04).compose(&m.nodes[3].pose);
+        m.try_wide_closure(1, 3, &walls, &seen, wide);
+        assert_eq!((m.stats.loops_wide, m.edges.len()), (0, 3));
+    }
+
+    #[test]
+    fn a_closure_beyond_its_window_is_rejected() {
+        let truth = Pose2::new(2.013, 1.537, 0.3);
+        let (field, coarse, scan, o) = room_fields(truth);
+        // The guess 0.55 m off: the search's grid (whole coarse cells) reaches the truth from a
+        // 0.45 m window, but the truth is outside it.
+        let guess = Pose2::new(truth.x - 0.55, truth.y, truth.theta);
+        let inside = Window { linear: 0.7, angular: 0.2 };
+        let (pose, _) =
+            closure_search(&field, &coarse, &scan, guess, inside, true, 0.3, &o).expect("a clear match");
+        assert!((pose.x - truth.x).hypot(pose.y - truth.y) < 0.03, "{pose:?}");
+        let narrow = Window { linear: 0.45, angular: 0.2 };
+        assert_eq!(closure_search(&field, &coarse, &scan, guess, narrow, true, 0.3, &o).ok(), None);
+        // A window that does not bound the uncertainty (the final search's) takes it.
+        assert!(closure_search(&field, &coarse, &scan, guess, narrow, false, 0.3, &o).ok().is_some());
+    }
+
+    #[test]
+    fn a_closure_is_as_sure_as_its_spread_where_its_scan_pins_best() {
+        // A corridor along world x, the robot facing along it: pinned across.
+        let h = Matrix3::new(2.0, 0.0, 0.0, 0.0, 200.0, 0.0, 0.0, 0.0, 9.0);
+        let info = closure_information(&h, 0.1, 0.0);
+        assert!((info[(1, 1)] - 100.0).abs() < 1e-9 && (info[(0, 0)] - 1.0).abs() < 1e-9, "{info}");
+        assert_eq!(info[(2, 2)], 4000.0);
+        // Facing across it (up world y), the same in the robot's frame is turned.
+        let turned = closure_information(&h, 0.1, std::f64::consts::FRAC_PI_2);
+        assert!((turned[(0, 0)] - 100.0).abs() < 1e-9 && (turned[(1, 1)] - 1.0).abs() < 1e-9, "{turned}");
+        // A spread under 3 cm claims no more than 3 cm.
+        assert!((closure_information(&h, 0.001, 0.0)[(1, 1)] - 1.0 / 0.0009).abs() < 1e-6);
+    }
+}
