@@ -886,6 +886,19 @@ fn simulated_hallway(seconds: &str) -> (tempfile::TempDir, String) {
 }
 
 #[test]
+fn the_map_is_the_same_on_one_thread_as_on_several() {
+    let (dir, log) = simulated_hallway("60");
+    let mapped = |threads: &str| {
+        let out_dir = dir.path().join(format!("on{threads}"));
+        ok(&["map", &log, "-o", out_dir.to_str().unwrap(), "-q", "--polish", "--threads", threads]);
+        ["map.pgm", "trajectory.tum"].map(|f| std::fs::read(out_dir.join(f)).unwrap())
+    };
+    assert!(mapped("1") == mapped("3"), "the same map and trajectory on 1 and 3 threads");
+    let none = dir.path().join("none").display().to_string();
+    assert_eq!(rfidbot(&["map", &log, "-o", &none, "--threads", "0"]).status.code(), Some(2));
+}
+
+#[test]
 fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
     // Out along the featureless hallway and back: the return leg looks like the way out
     // shifted, and a loop closure that believed it would bend the map by metres.

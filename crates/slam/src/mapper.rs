@@ -6,6 +6,8 @@
 //! `closures` (loop closures found online) and `finish` (the end of the log: the final search
 //! against submaps, and the last pass).
 
+use std::sync::Arc;
+
 use rfidbot_gridmap::floor_index;
 use rfidbot_msgs::{LaserScan, Pose2, Time};
 
@@ -302,9 +304,9 @@ pub struct Mapper {
     /// How well the (calibrated) odometry has predicted.
     odometry_noise: OdometryNoise,
     /// The latest scans' [`ScanGeometry`], by node.
-    geometries: std::collections::VecDeque<(usize, std::sync::Arc<ScanGeometry>)>,
+    geometries: std::collections::VecDeque<(usize, Arc<ScanGeometry>)>,
     /// The same, of older scans.
-    old_geometries: std::collections::VecDeque<(usize, std::sync::Arc<ScanGeometry>)>,
+    old_geometries: std::collections::VecDeque<(usize, Arc<ScanGeometry>)>,
     /// The graph's edges by node, for the uncertainty between two poses.
     adjacency: Adjacency,
     /// A closure found in a wide window, waiting for a second to confirm it.
@@ -499,7 +501,7 @@ impl Mapper {
     ///
     /// Two caches: one of the scans the local map is built from, one of older scans (the loop
     /// closures' maps), so that a loop search does not push the local map's scans out.
-    fn geometry(&mut self, i: usize) -> std::sync::Arc<ScanGeometry> {
+    fn geometry(&mut self, i: usize) -> Arc<ScanGeometry> {
         let o = &self.options;
         let first_local = self.keys.len().saturating_sub(o.local_scans + o.local_rebuild + 1);
         let local = self.keys.get(first_local).is_none_or(|&k| i >= k);
@@ -508,7 +510,7 @@ impl Mapper {
         if let Some((_, g)) = cache.iter().find(|(j, _)| *j == i) {
             return g.clone();
         }
-        let g = std::sync::Arc::new(self.scan_geometry(&self.nodes[i].scan));
+        let g = Arc::new(self.scan_geometry(&self.nodes[i].scan));
         let cache = if local { &mut self.geometries } else { &mut self.old_geometries };
         if cache.len() >= capacity {
             cache.pop_front();
@@ -520,11 +522,36 @@ impl Mapper {
     /// The field's material for scans `nodes` in the world: the seen segments, and the walls
     /// as one point (their mean) per half cell.
     fn world_map(&mut self, nodes: &[usize]) -> (Vec<[f64; 2]>, Vec<Segment>) {
+        let geometries: Vec<_> = nodes.iter().map(|&i| self.geometry(i)).collect();
+        self.assemble(nodes, &geometries)
+    }
+
+    /// [`world_map`](Self::world_map) from scan geometries looked up in `geometries` (each
+    /// worked out if it is not there): for work done in parallel, where the caches cannot be
+    /// shared. The same map.
+    fn world_map_from(
+        &self,
+        nodes: &[usize],
+        geometries: &foldhash::HashMap<usize, Arc<ScanGeometry>>,
+    ) -> (Vec<[f64; 2]>, Vec<Segment>) {
+        let found: Vec<_> = nodes
+            .iter()
+            .map(|i| {
+                geometries
+                    .get(i)
+                    .cloned()
+                    .unwrap_or_else(|| Arc::new(self.scan_geometry(&self.nodes[*i].scan)))
+            })
+            .collect();
+        self.assemble(nodes, &found)
+    }
+
+    /// [`world_map`](Self::world_map) of scans `nodes` whose geometries are `geometries`.
+    fn assemble(&self, nodes: &[usize], geometries: &[Arc<ScanGeometry>]) -> (Vec<[f64; 2]>, Vec<Segment>) {
         let half = self.options.resolution / 2.0;
         let mut walls: Vec<[f64; 2]> = Vec::new();
         let mut seen = Vec::new();
-        for &i in nodes {
-            let g = self.geometry(i);
+        for (&i, g) in nodes.iter().zip(geometries) {
             let pose = self.nodes[i].pose;
             let (s, c) = pose.theta.sin_cos();
             let world = |p: &[f64; 2]| [pose.x + c * p[0] - s * p[1], pose.y + s * p[0] + c * p[1]];

@@ -87,6 +87,19 @@ fn map_options(
     odometry: impl Fn(f64, Pose2) -> Pose2,
     options: MapperOptions,
 ) -> (Mapper, Vec<Stamped>, Vec<Stamped>) {
+    let (mut mapper, truth, odo) = added(records, every, perfect, odometry, options);
+    mapper.finish();
+    (mapper, truth, odo)
+}
+
+/// As [`map_options`], the log's end not yet told ([`Mapper::finish`] not called).
+fn added(
+    records: &[Record],
+    every: usize,
+    perfect: bool,
+    odometry: impl Fn(f64, Pose2) -> Pose2,
+    options: MapperOptions,
+) -> (Mapper, Vec<Stamped>, Vec<Stamped>) {
     let start = records[0].time.as_secs_f64();
     let options = MapperOptions { laser: Pose2::new(0.13, 0.0, 0.0), ..options };
     let mut odom = Pose2::default();
@@ -110,7 +123,6 @@ fn map_options(
             _ => {}
         }
     }
-    mapper.finish();
     (mapper, truth, odo)
 }
 
@@ -145,6 +157,30 @@ fn a_lap_of_seed_test3_is_mapped_deterministically() {
     let a: Vec<Pose2> = mapper.nodes().iter().map(|n| n.pose).collect();
     let b: Vec<Pose2> = again.nodes().iter().map(|n| n.pose).collect();
     assert_eq!(a, b);
+}
+
+/// The end of the log works on as many threads as there are (the final search submap by
+/// submap, the last pass a block of scans at a time), and the map is the same on one.
+#[test]
+fn the_end_of_the_log_is_the_same_on_one_thread_as_on_four() {
+    let records = lap_of_seed_test3();
+    let options = MapperOptions { polish: true, ..MapperOptions::default() };
+    let (mapper, _, _) = added(&records, 2, false, |_, p| p, options);
+    let finished = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let mut m = mapper.clone();
+        pool.install(|| m.finish());
+        m
+    };
+    let (one, four) = (finished(1), finished(4));
+    let stats = one.stats();
+    println!("{stats:?}");
+    // Both parts ran, the last pass over more key scans than one block of 256.
+    assert!(stats.final_accepted > 0 && stats.polished > 0 && stats.key_scans > 256, "{stats:?}");
+    let poses = |m: &Mapper| m.nodes().iter().map(|n| n.pose).collect::<Vec<_>>();
+    assert_eq!(poses(&one), poses(&four));
+    assert_eq!(one.stats(), four.stats());
+    assert_eq!(one.edge_count(), four.edge_count());
 }
 
 /// On a second lap most closures agree with the graph (the first ones of the lap corrected

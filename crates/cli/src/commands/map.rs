@@ -82,13 +82,18 @@ pub struct MapArgs {
     /// (0.059 → 0.053 m over the relations); on dense logs, and on sparse ones of long
     /// corridors, neighbouring scans jitter (the relative error over 1 m of travel up by a
     /// tenth to a third), and it costs two fields per key scan: twice as long on the Intel
-    /// logs (docs/BENCHMARKS.md)
+    /// logs on one core, 1.5 times on two (docs/BENCHMARKS.md)
     #[arg(long)]
     polish: bool,
     /// Also write DIR/timings.csv: the wall time each scan took, with the graph's size then
     /// (the curve of time per scan as the graph grows)
     #[arg(long)]
     timings: bool,
+    /// Threads for the end of the log (the final search, submap by submap, and --polish, a
+    /// block of scans at a time); the scans themselves are matched in order on one. Default:
+    /// one for every core. The map and trajectory are the same, byte for byte, for any number
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+    threads: Option<u16>,
     /// No progress bar
     #[arg(long, short)]
     quiet: bool,
@@ -141,6 +146,17 @@ pub fn scans_with_odometry(records: &[Record]) -> Vec<(Time, Pose2, rfidbot_msgs
 
 impl MapArgs {
     pub fn run(self) -> Result<()> {
+        match self.threads {
+            Some(n) => rayon::ThreadPoolBuilder::new()
+                .num_threads(usize::from(n))
+                .build()
+                .context("cannot start the threads")?
+                .install(|| self.map()),
+            None => self.map(),
+        }
+    }
+
+    fn map(self) -> Result<()> {
         if !(self.resolution > 0.005 && self.resolution < 1.0) {
             bail!("--resolution must be between 0.005 and 1 m");
         }

@@ -2,10 +2,13 @@
 //! passes near it, and the last pass (`--polish`) that refines each key scan against its
 //! neighbours at their final poses.
 
+use std::sync::Arc;
+
+use rayon::prelude::*;
 use rfidbot_msgs::{Pose2, normalize_angle};
 
 use super::closures::{closure_search, landing};
-use super::{Mapper, Submap, match_information, translation_information};
+use super::{Mapper, MapperOptions, ScanGeometry, Submap, match_information, translation_information};
 use crate::graph::{Edge, optimize};
 use crate::likelihood::LikelihoodField;
 use crate::matcher::{Window, refine, weak_prior};
@@ -47,42 +50,36 @@ impl Mapper {
                 next = travel + o.polish_spacing;
             }
         }
-        // Each one's correction, in the world frame about the scan (dx, dy, dθ).
+        // Each one's correction, in the world frame about the scan (dx, dy, dθ): worked out in
+        // parallel (the poses do not move until all are), a block of scans at a time, each
+        // block's neighbours' geometries worked out once.
         let mut corrections: Vec<(usize, [f64; 3])> = Vec::new();
-        for &c in &chosen {
-            let (mut neighbours, after) =
-                self.keys_about(c, self.keys.len(), o.polish_neighbours, o.polish_spacing, f64::INFINITY);
-            neighbours.extend(after);
-            let k = self.keys[c];
-            if self.nodes[k].points.len() < 20 {
-                continue;
-            }
-            let (map, seen) = self.world_map(&neighbours);
-            if map.len() < 50 {
-                continue;
-            }
-            let (points, pose) = (&self.nodes[k].points, self.nodes[k].pose);
-            // Only where the scan can land (the neighbours' maps reach far beyond it): the
-            // whole field's cells there.
-            let field = match landing(points, pose, POLISH_REACH) {
-                Some(keep) => LikelihoodField::cropped(&map, o.resolution, o.sigma, 1.0, keep),
-                None => LikelihoodField::new(&map, o.resolution, o.sigma, 1.0),
-            }
-            .with_unknown(&seen);
-            let m = refine(&field, points, pose, pose, weak_prior(points.len()), 20);
-            let d = [m.pose.x - pose.x, m.pose.y - pose.y, normalize_angle(m.pose.theta - pose.theta)];
-            // With a weak prior the refinement slides freely along what the scan does not
-            // pin (a corridor, a few points through glass): there the graph's pose, held by
-            // the odometry, stays.
-            let (weakest, strongest) = translation_information(&match_information(&field, points, m.pose));
-            if m.score >= POLISH_SCORE
-                && d[0].hypot(d[1]) <= POLISH_REACH.linear
-                && d[2].abs() <= POLISH_REACH.angular
-                && weakest >= POLISH_CONDITIONING * strongest
-                && weakest >= POLISH_PIN.powi(-2)
-            {
-                corrections.push((k, d));
-            }
+        for block in chosen.chunks(POLISH_BLOCK) {
+            let neighbours: Vec<Vec<usize>> = block
+                .iter()
+                .map(|&c| {
+                    let (mut before, after) = self.keys_about(
+                        c,
+                        self.keys.len(),
+                        o.polish_neighbours,
+                        o.polish_spacing,
+                        f64::INFINITY,
+                    );
+                    before.extend(after);
+                    before
+                })
+                .collect();
+            let mut needed: Vec<usize> = neighbours.iter().flatten().copied().collect();
+            needed.sort_unstable();
+            needed.dedup();
+            let geometries: foldhash::HashMap<usize, Arc<ScanGeometry>> =
+                needed.par_iter().map(|&i| (i, Arc::new(self.scan_geometry(&self.nodes[i].scan)))).collect();
+            let found: Vec<Option<(usize, [f64; 3])>> = block
+                .par_iter()
+                .zip(&neighbours)
+                .map(|(&c, neighbours)| self.polished(self.keys[c], neighbours, &geometries, &o))
+                .collect();
+            corrections.extend(found.into_iter().flatten());
         }
         self.stats.polished = corrections.len();
         if corrections.is_empty() {
@@ -108,6 +105,44 @@ impl Mapper {
             let p = &mut self.nodes[i].pose;
             *p = Pose2::new(p.x + d[0], p.y + d[1], normalize_angle(p.theta + d[2]));
         }
+    }
+
+    /// Key scan `k` refined against the key scans `neighbours` (their geometries in
+    /// `geometries`, or worked out): its correction, if the pass takes it.
+    fn polished(
+        &self,
+        k: usize,
+        neighbours: &[usize],
+        geometries: &foldhash::HashMap<usize, Arc<ScanGeometry>>,
+        o: &MapperOptions,
+    ) -> Option<(usize, [f64; 3])> {
+        if self.nodes[k].points.len() < 20 {
+            return None;
+        }
+        let (map, seen) = self.world_map_from(neighbours, geometries);
+        if map.len() < 50 {
+            return None;
+        }
+        let (points, pose) = (&self.nodes[k].points, self.nodes[k].pose);
+        // Only where the scan can land (the neighbours' maps reach far beyond it): the
+        // whole field's cells there.
+        let field = match landing(points, pose, POLISH_REACH) {
+            Some(keep) => LikelihoodField::cropped(&map, o.resolution, o.sigma, 1.0, keep),
+            None => LikelihoodField::new(&map, o.resolution, o.sigma, 1.0),
+        }
+        .with_unknown(&seen);
+        let m = refine(&field, points, pose, pose, weak_prior(points.len()), 20);
+        let d = [m.pose.x - pose.x, m.pose.y - pose.y, normalize_angle(m.pose.theta - pose.theta)];
+        // With a weak prior the refinement slides freely along what the scan does not
+        // pin (a corridor, a few points through glass): there the graph's pose, held by
+        // the odometry, stays.
+        let (weakest, strongest) = translation_information(&match_information(&field, points, m.pose));
+        (m.score >= POLISH_SCORE
+            && d[0].hypot(d[1]) <= POLISH_REACH.linear
+            && d[2].abs() <= POLISH_REACH.angular
+            && weakest >= POLISH_CONDITIONING * strongest
+            && weakest >= POLISH_PIN.powi(-2))
+        .then_some((k, d))
     }
 
     fn optimize_all(&mut self, iterations: usize) {
@@ -185,57 +220,69 @@ impl Mapper {
             near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             pairs.extend(near.iter().take(2).map(|&(_, si)| (si, k)));
         }
-        // Submap by submap: each field is built once, and only one is held at a time (the
-        // graph does not move until all are matched, so the order changes nothing).
+        // Submap by submap, in parallel (the graph does not move until all are matched, so
+        // the order changes nothing): each field is built once.
         pairs.sort_unstable();
+        let groups: Vec<&[(usize, usize)]> = pairs.chunk_by(|a, b| a.0 == b.0).collect();
+        let none = foldhash::HashMap::default();
+        let found: Vec<Vec<Option<Edge>>> = groups
+            .par_iter()
+            .map(|group| {
+                let submap = &submaps[group[0].0];
+                let (map, seen) = self.world_map_from(&submap.nodes, &none);
+                let margin = o.final_window.linear + 1.0;
+                let field = LikelihoodField::new(&map, o.resolution, o.sigma, margin).with_unknown(&seen);
+                let coarse = field.max_pooled(4);
+                group.iter().map(|&(_, k)| self.final_closure(submap, k, &field, &coarse, &o)).collect()
+            })
+            .collect();
         let mut accepted = Vec::new();
-        for group in pairs.chunk_by(|a, b| a.0 == b.0) {
-            let submap = &submaps[group[0].0];
-            let (map, seen) = self.world_map(&submap.nodes);
-            let margin = o.final_window.linear + 1.0;
-            let field = LikelihoodField::new(&map, o.resolution, o.sigma, margin).with_unknown(&seen);
-            let coarse = field.max_pooled(4);
-            for &(_, k) in group {
-                let points = &self.nodes[k].points;
-                let guess = self.nodes[k].pose;
-                let Some((pose, information)) = closure_search(
-                    &field,
-                    &coarse,
-                    points,
-                    guess,
-                    o.final_window,
-                    false,
-                    o.loop_max_spread,
-                    &o,
-                )
-                .ok() else {
-                    self.stats.final_rejected += 1;
-                    continue;
-                };
-                self.stats.final_accepted += 1;
-                // Measured from the submap's scan nearest the match: the submap's part the
-                // scan overlaps most, and the shortest lever should the submap bend.
-                let near_to = |j: &usize| {
-                    let p = self.nodes[*j].pose;
-                    (p.x - pose.x).hypot(p.y - pose.y)
-                };
-                let from = *submap
-                    .nodes
-                    .iter()
-                    .min_by(|a, b| near_to(a).total_cmp(&near_to(b)))
-                    .expect("a submap has a scan");
-                accepted.push(Edge {
-                    from,
-                    to: k,
-                    measurement: self.nodes[from].pose.between(&pose),
-                    information,
-                    robust: true,
-                });
+        for edge in found.into_iter().flatten() {
+            match edge {
+                Some(edge) => {
+                    self.stats.final_accepted += 1;
+                    accepted.push(edge);
+                }
+                None => self.stats.final_rejected += 1,
             }
         }
         let n = accepted.len();
         self.edges.extend(accepted);
         n
+    }
+
+    /// Key scan `k` matched against `submap` (its field and coarse field) in the final
+    /// window: the closure's edge, if one is found.
+    fn final_closure(
+        &self,
+        submap: &Submap,
+        k: usize,
+        field: &LikelihoodField,
+        coarse: &LikelihoodField,
+        o: &MapperOptions,
+    ) -> Option<Edge> {
+        let points = &self.nodes[k].points;
+        let guess = self.nodes[k].pose;
+        let (pose, information) =
+            closure_search(field, coarse, points, guess, o.final_window, false, o.loop_max_spread, o).ok()?;
+        // Measured from the submap's scan nearest the match: the submap's part the scan
+        // overlaps most, and the shortest lever should the submap bend.
+        let near_to = |j: &usize| {
+            let p = self.nodes[*j].pose;
+            (p.x - pose.x).hypot(p.y - pose.y)
+        };
+        let from = *submap
+            .nodes
+            .iter()
+            .min_by(|a, b| near_to(a).total_cmp(&near_to(b)))
+            .expect("a submap has a scan");
+        Some(Edge {
+            from,
+            to: k,
+            measurement: self.nodes[from].pose.between(&pose),
+            information,
+            robust: true,
+        })
     }
 }
 
@@ -253,3 +300,6 @@ const POLISH_PIN: f64 = 0.05;
 
 /// The farthest a polish may move a scan from the graph's pose: it corrects centimetres.
 const POLISH_REACH: Window = Window { linear: 0.1, angular: 0.02 };
+
+/// Key scans polished at a time: their neighbours' geometries are held together.
+const POLISH_BLOCK: usize = 256;
