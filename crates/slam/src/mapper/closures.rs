@@ -42,12 +42,12 @@ impl Mapper {
         }
         self.last_search_travel = self.nodes[k].travel;
         let me = self.nodes[k].pose;
-        // The nearest old scan.
+        // The nearest old scan (by squared distance: the same order, without a root a scan).
         let travel = self.nodes[k].travel;
         let candidate = (0..k - o.loop_min_gap)
             .filter(|&j| travel - self.nodes[j].travel >= o.loop_min_travel)
-            .map(|j| (j, (self.nodes[j].pose.x - me.x).hypot(self.nodes[j].pose.y - me.y)))
-            .filter(|(_, d)| *d < o.loop_radius)
+            .map(|j| (j, (self.nodes[j].pose.x - me.x).powi(2) + (self.nodes[j].pose.y - me.y).powi(2)))
+            .filter(|(_, d2)| *d2 < o.loop_radius * o.loop_radius)
             .min_by(|a, b| a.1.total_cmp(&b.1));
         let Some((j, _)) = candidate else { return };
         // Its map: key scans about it along the path, up to `loop_map_travel` metres each

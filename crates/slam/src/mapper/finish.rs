@@ -209,12 +209,15 @@ impl Mapper {
                         || node.travel > s.travel.1 + o.loop_min_travel
                 })
                 .filter_map(|(i, s)| {
-                    let d = s
+                    // Squared distances: the same order, without a root a scan.
+                    let d2 = s
                         .nodes
                         .iter()
-                        .map(|&j| (self.nodes[j].pose.x - me.x).hypot(self.nodes[j].pose.y - me.y))
+                        .map(|&j| {
+                            (self.nodes[j].pose.x - me.x).powi(2) + (self.nodes[j].pose.y - me.y).powi(2)
+                        })
                         .fold(f64::INFINITY, f64::min);
-                    (d < o.loop_radius / 2.0).then_some((d, i))
+                    (d2 < (o.loop_radius / 2.0).powi(2)).then_some((d2, i))
                 })
                 .collect();
             near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
