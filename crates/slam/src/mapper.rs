@@ -12,7 +12,7 @@ use rfidbot_gridmap::floor_index;
 use rfidbot_msgs::{LaserScan, Pose2, Time};
 
 use crate::calibration::OdometryCalibration;
-use crate::graph::{Edge, diagonal, in_frame};
+use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::{LikelihoodField, Segment};
 use crate::local_field::LocalField;
 use crate::matcher::{Window, correlative, hessian, refine, weak_prior};
@@ -799,6 +799,18 @@ impl Mapper {
     fn push_edge(&mut self, edge: Edge) {
         self.adjacency.add(&edge, &self.options.drift);
         self.edges.push(edge);
+    }
+
+    /// The graph optimised (up to `iterations` of Gauss–Newton, the robust kernel's scale 3
+    /// standard deviations), its poses taken: every pose may have moved.
+    fn optimize_all(&mut self, iterations: usize) {
+        let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
+        optimize(&mut poses, &self.edges, iterations, 3.0);
+        self.stats.optimizations += 1;
+        self.generation += 1;
+        for (n, p) in self.nodes.iter_mut().zip(poses) {
+            n.pose = p;
+        }
     }
 
     /// Key scans about `keys[at]` along the path, itself left out: up to `each_side` before it

@@ -5,7 +5,7 @@
 use rfidbot_msgs::{Pose2, normalize_angle};
 
 use super::{Mapper, MapperOptions, Tentative, translation_conditioning};
-use crate::graph::{Edge, diagonal, in_frame, optimize};
+use crate::graph::{Edge, diagonal, in_frame};
 use crate::likelihood::{Bounds, LikelihoodField, Segment};
 use crate::matcher::{Window, correlative, hessian, refine, weak_prior};
 use crate::uncertainty::Uncertainty;
@@ -111,13 +111,7 @@ impl Mapper {
             self.stats.loops_settled += 1;
             return;
         }
-        let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
-        optimize(&mut poses, &self.edges, 3, 3.0);
-        self.stats.optimizations += 1;
-        self.generation += 1;
-        for (n, p) in self.nodes.iter_mut().zip(poses) {
-            n.pose = p;
-        }
+        self.optimize_all(3);
     }
 
     /// A closure of scan `k` with `j`'s map (`map`, `seen`) searched in a `wide` window: held
@@ -172,13 +166,7 @@ impl Mapper {
                 self.stats.loops_accepted += 2;
                 self.stats.loops_wide += 2;
                 self.since_loop = 0;
-                let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
-                optimize(&mut poses, &self.edges, 10, 3.0);
-                self.stats.optimizations += 1;
-                self.generation += 1;
-                for (n, p) in self.nodes.iter_mut().zip(poses) {
-                    n.pose = p;
-                }
+                self.optimize_all(10);
             }
             _ => self.tentative = Some(found),
         }

@@ -9,7 +9,7 @@ use rfidbot_msgs::{Pose2, normalize_angle};
 
 use super::closures::{closure_search, landing};
 use super::{Mapper, MapperOptions, ScanGeometry, Submap, match_information, translation_information};
-use crate::graph::{Edge, optimize};
+use crate::graph::Edge;
 use crate::likelihood::LikelihoodField;
 use crate::matcher::{Window, refine, weak_prior};
 
@@ -143,16 +143,6 @@ impl Mapper {
             && weakest >= POLISH_CONDITIONING * strongest
             && weakest >= POLISH_PIN.powi(-2))
         .then_some((k, d))
-    }
-
-    fn optimize_all(&mut self, iterations: usize) {
-        let mut poses: Vec<Pose2> = self.nodes.iter().map(|n| n.pose).collect();
-        optimize(&mut poses, &self.edges, iterations, 3.0);
-        self.stats.optimizations += 1;
-        self.generation += 1;
-        for (n, p) in self.nodes.iter_mut().zip(poses) {
-            n.pose = p;
-        }
     }
 
     /// The key scans cut into submaps of [`MapperOptions::submap_travel`](super::MapperOptions::submap_travel) metres of travel.
