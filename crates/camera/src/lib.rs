@@ -3,7 +3,7 @@
 //! the image. [`jpeg::complete`] makes each frame a complete JPEG that any decoder, Foxglove's
 //! included, reads; pure and tested without a camera.
 //!
-//! With the `v4l2` feature, [`driver::run`] is the tokio actor that opens the camera,
+//! With the `v4l2` feature, `driver::run` is the tokio actor that opens the camera,
 //! negotiates MJPEG at the configured size and rate, and sends each frame as a timestamped
 //! `/camera/image/compressed` record, reporting and retrying (with backoff) when the camera is
 //! missing, busy or unplugged.

@@ -3,6 +3,9 @@
 //! Exit codes: 0 success, 1 the work failed (bad input, I/O, a check that did not pass),
 //! 2 the command line was wrong.
 
+// The commands' doc comments are their --help text (clap), written for a terminal, not rustdoc.
+#![allow(rustdoc::invalid_html_tags, rustdoc::broken_intra_doc_links)]
+
 use std::process::ExitCode;
 
 use clap::Parser;
