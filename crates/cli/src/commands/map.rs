@@ -8,7 +8,7 @@ use rfidbot_msgs::{Message, Pose2, Record, Time, topics};
 use rfidbot_slam::eval;
 use rfidbot_slam::{Mapper, MapperOptions};
 
-use crate::input::{ReadArgs, poses_on, read_topics, stamped};
+use crate::input::{ReadArgs, poses_on, read_log_each, read_topics, stamped};
 
 /// Build a map from a log's laser scans and odometry: SLAM with loop closure.
 ///
@@ -166,9 +166,21 @@ impl MapArgs {
         if !(self.sigma > 0.005 && self.sigma < 1.0) {
             bail!("--sigma must be between 0.005 and 1 m");
         }
-        // The scans, the odometry, and the laser's mount (on /tf).
-        let (log, _) = read_topics(&self.log, &self.read, &[topics::SCAN, topics::ODOM, topics::TF])?;
-        let records = log.records;
+        // The scans, the odometry, and the laser's mount: the first base_link → laser transform
+        // on /tf (a run's /tf also holds the odometry again, a transform for every /odom
+        // record: not kept).
+        let mut records = Vec::new();
+        let mut mount_kept = false;
+        let wanted = Some(&[topics::SCAN, topics::ODOM, topics::TF][..]);
+        read_log_each(&self.log, &self.read, true, wanted, |r| {
+            if r.topic == topics::TF {
+                if mount_kept || rfidbot_logs::laser_mount(std::slice::from_ref(&r)).is_none() {
+                    return;
+                }
+                mount_kept = true;
+            }
+            records.push(r);
+        })?;
         let (laser, mount_source) = laser_mount(self.laser_x, &records);
         let scans = scans_with_odometry(&records);
         drop(records); // the scans have what is needed of them (a long log holds millions)
