@@ -6,7 +6,7 @@ use rfidbot_msgs::{Message, Pose2, Record, topics};
 use rfidbot_sim::{DriveKind, RunOptions, SimConfig, Simulator, World, run};
 use rfidbot_slam::eval::{Stamped, TrajectoryError, absolute_error};
 use rfidbot_slam::matcher::Window;
-use rfidbot_slam::{Mapper, MapperOptions};
+use rfidbot_slam::{Mapper, MapperOptions, MapperStats};
 
 fn lap_of_seed_test3() -> Vec<Record> {
     laps_of_seed_test3(1)
@@ -342,18 +342,9 @@ fn a_scan_into_new_space_does_not_overturn_the_odometry() {
     for (world, every, seconds, most) in
         [("hospital", 30, 200.0, 0.15), ("seed-test3", 40, 300.0, 0.15), ("hall-ring", 10, 900.0, 1.5)]
     {
-        let records = run_world(world, seconds);
-        let (mapper, truth, odo) = map_with(&records, every, false);
-        let (slam, dead) = errors(&mapper, &truth, &odo);
-        println!(
-            "{world}, a scan every {} s: SLAM ATE {:.3} m, odometry {:.3} m; {:?}",
-            every / 10,
-            slam.rmse,
-            dead.rmse,
-            mapper.stats()
-        );
-        assert_eq!(mapper.stats().recoveries, 0, "{world}");
-        assert!(slam.rmse < most, "{world}: {} m", slam.rmse);
+        let (ate, stats) = thinned(world, seconds, every);
+        assert_eq!(stats.recoveries, 0, "{world}");
+        assert!(ate < most, "{world}: {ate} m");
     }
 }
 
@@ -364,23 +355,24 @@ fn a_scan_into_new_space_does_not_overturn_the_odometry() {
 /// at the odometry's prediction (0.44 against 0.19), and the match is not taken.
 #[test]
 fn a_poor_match_far_from_the_odometry_that_the_scan_before_contradicts_is_not_taken() {
-    let ate = thinned_ate("hall-ring", 200.0, 20);
+    let (ate, _) = thinned("hall-ring", 200.0, 20);
     assert!(ate < 1.0, "{ate} m");
 }
 
 /// The ATE RMSE of `seconds` of `world` mapped with every `every`th scan (the simulator's 10 a
-/// second), printed with the odometry's alone.
-fn thinned_ate(world: &str, seconds: f64, every: usize) -> f64 {
+/// second), printed with the odometry's alone and what the mapper did.
+fn thinned(world: &str, seconds: f64, every: usize) -> (f64, MapperStats) {
     let records = run_world(world, seconds);
     let (mapper, truth, odo) = map_with(&records, every, false);
     let (slam, dead) = errors(&mapper, &truth, &odo);
     println!(
-        "{world}, a scan every {} s: SLAM ATE {:.3} m, odometry {:.3} m",
+        "{world}, a scan every {} s: SLAM ATE {:.3} m, odometry {:.3} m; {:?}",
         every / 10,
         slam.rmse,
-        dead.rmse
+        dead.rmse,
+        mapper.stats()
     );
-    slam.rmse
+    (slam.rmse, mapper.stats().clone())
 }
 
 /// A scan every 3 s in `seed-test1`: some scans see, a metre on, nothing the map has seen
@@ -389,7 +381,7 @@ fn thinned_ate(world: &str, seconds: f64, every: usize) -> f64 {
 /// odometry puts the scan, where it has next to none, keeps the odometry.
 #[test]
 fn a_scan_on_no_known_space_is_not_slid_onto_a_look_alike() {
-    let ate = thinned_ate("seed-test1", 45.0, 30);
+    let (ate, _) = thinned("seed-test1", 45.0, 30);
     assert!(ate < 0.1, "{ate} m");
 }
 
