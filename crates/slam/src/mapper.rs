@@ -439,10 +439,11 @@ impl Mapper {
     /// the limit where the sensor said "nothing within range" (the URG's error code 0); any
     /// other reading says nothing (one not used would mark a wall's cells seen with no point
     /// on them, and a reading at the maximum, CARMEN's 81.83 m, is only "no return": out of
-    /// range, or a dark, shiny or glass surface well within it). The walls between the beams' ends were seen too, and so,
-    /// as far as the field reaches, is the space just behind them: a point that lands there went
-    /// through a wall and is scored as such (were it unknown, only the points short of a wall
-    /// would count, and each would pull the scan onto the wall: forwards, approaching one).
+    /// range, or a dark, shiny or glass surface well within it). The walls between the beams'
+    /// ends were seen too, and so, as far as the field reaches, is the space just behind them:
+    /// a point that lands there went through a wall and is scored as such (were it unknown,
+    /// only the points short of a wall would count, and each would pull the scan onto the
+    /// wall: forwards, approaching one).
     /// Behind a wall, not past its end: the shadow falls along the wall's normal.
     ///
     /// Walls: the [`wall_segments`](Self::wall_segments) sampled every half cell. A wall seen

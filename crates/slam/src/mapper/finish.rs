@@ -15,8 +15,8 @@ use crate::matcher::{Window, refine, weak_prior};
 
 impl Mapper {
     /// The end of the log: the whole graph optimised, then (with
-    /// [`MapperOptions::final_closures`](super::MapperOptions::final_closures)) every key scan a
-    /// [`loop_search_every`](super::MapperOptions::loop_search_every) apart matched against the
+    /// [`MapperOptions::final_closures`]) every key scan a
+    /// [`loop_search_every`](MapperOptions::loop_search_every) apart matched against the
     /// submaps of the other passes near it, the closures found added, and the graph optimised
     /// again.
     pub fn finish(&mut self) {
@@ -31,9 +31,10 @@ impl Mapper {
         }
     }
 
-    /// A round of the last pass: key scans [`polish_spacing`](super::MapperOptions::polish_spacing) apart,
-    /// each refined (Gauss–Newton, a weak prior, no search) against its
-    /// [`polish_neighbours`](super::MapperOptions::polish_neighbours) each side at their optimised
+    /// A round of the last pass: key scans
+    /// [`polish_spacing`](MapperOptions::polish_spacing) apart, each refined (Gauss–Newton, a
+    /// weak prior, no search) against its
+    /// [`polish_neighbours`](MapperOptions::polish_neighbours) each side at their optimised
     /// poses, the scans after it included (online, a scan was matched against those before it
     /// only, where the graph had them then). A refinement that fits poorly or would move the
     /// scan far (it is the graph's pose give or take centimetres) is dropped. The scans
@@ -145,7 +146,7 @@ impl Mapper {
         .then_some((k, d))
     }
 
-    /// The key scans cut into submaps of [`MapperOptions::submap_travel`](super::MapperOptions::submap_travel) metres of travel.
+    /// The key scans cut into submaps of [`MapperOptions::submap_travel`] metres of travel.
     pub fn submaps(&self) -> Vec<Submap> {
         let o = &self.options;
         let mut out = Vec::new();
@@ -283,8 +284,9 @@ impl Mapper {
 /// the recovery's "fits well".
 const POLISH_SCORE: f64 = 0.8;
 
-/// The least [`translation_conditioning`](super::translation_conditioning) of a polished scan's refinement ([`Mapper::finish`]):
-/// its weakest direction pinned at least a tenth as firmly as its strongest.
+/// The least [`translation_conditioning`](super::translation_conditioning) of a polished
+/// scan's refinement ([`Mapper::finish`]): its weakest direction pinned at least a tenth as
+/// firmly as its strongest.
 const POLISH_CONDITIONING: f64 = 0.1;
 
 /// The weakest standard deviation a polished scan's refinement may have in position (by its

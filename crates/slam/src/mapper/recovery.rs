@@ -10,8 +10,8 @@ use crate::matcher::{Match, Window, correlative, coverage, score};
 
 impl Mapper {
     /// The scan before scan `k` in the world, for [`before_prefers_prediction`] to ask; none
-    /// if the odometry alone placed it: after a turn the odometry missed there, it would vouch for the wrong
-    /// heading at every scan after.
+    /// if the odometry alone placed it: after a turn the odometry missed there, it would vouch
+    /// for the wrong heading at every scan after.
     pub(super) fn scan_before(&self, k: usize) -> Vec<[f64; 2]> {
         match k.checked_sub(1).map(|j| &self.nodes[j]) {
             Some(n) if n.matched => in_world(&n.points, n.pose),
@@ -98,7 +98,8 @@ pub(super) fn recovery_points(o: &MapperOptions) -> usize {
 /// odometry's in the usual window (along a corridor the wide search's position is any): so a
 /// heading is taken only where an error growing evenly along the interval (`travelled`
 /// metres, by the odometry) would have left the position within that window. (The caller
-/// asks the scan before too: [`before_prefers_prediction`].) Returns the new anchor (the odometry's position, the found heading) and its match.
+/// asks the scan before too: [`before_prefers_prediction`].) Returns the new anchor (the
+/// odometry's position, the found heading) and its match.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn recover(
     field: &LikelihoodField,
