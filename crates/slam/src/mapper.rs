@@ -228,6 +228,8 @@ pub struct MapperStats {
     pub loops_settled: usize,
     /// Of the closures accepted, those found in a wide window and confirmed by a second.
     pub loops_wide: usize,
+    /// Of the closures accepted, those across a corridor only (nothing along it to match).
+    pub loops_across: usize,
     /// Scans matched by refinement from the prediction alone ([`MapperOptions::quick_motion`]).
     pub quick_matches: usize,
     /// Intervals whose odometry was not a number or jumped ([`MapperOptions::odometry_jump`]).

@@ -39,19 +39,30 @@ pub struct Match {
     pub pose: Pose2,
     /// Mean likelihood of its points.
     pub score: f64,
-    /// How far apart the translations scoring nearly as well as the best lie (the largest
-    /// standard deviation of their spread, metres; Olson 2009's covariance of the response):
-    /// large along a featureless corridor, where the match cannot tell where along it the scan
-    /// was taken. Zero when unknown.
-    pub spread: f64,
+    /// How far apart the translations scoring nearly as well as the best lie (Olson 2009's
+    /// covariance of the response): wide along a featureless corridor, where the match cannot
+    /// tell where along it the scan was taken. Zero when unknown.
+    pub spread: Spread,
 }
 
-/// The largest standard deviation of the translations (whole coarse cells `(ix, iy)` of size
-/// `cell`) whose score is within 10 % of the best, weighted by their score.
-fn spread_of(candidates: &[(f64, f64, i64, i64)], cell: f64) -> f64 {
+/// The spread of a correlative search's near-best translations: the standard deviations
+/// along the principal axes of their covariance.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Spread {
+    /// Along the axis they spread the most, metres.
+    pub largest: f64,
+    /// Across it, metres: how well the match pins the scan where it pins best.
+    pub least: f64,
+    /// That axis's direction in the world, radians.
+    pub axis: f64,
+}
+
+/// The spread of the translations (whole coarse cells `(ix, iy)` of size `cell`) whose score
+/// is within 10 % of the best, weighted by their score.
+fn spread_of(candidates: &[(f64, f64, i64, i64)], cell: f64) -> Spread {
     let best = candidates.iter().map(|c| c.0).fold(f64::MIN, f64::max);
     if best <= 0.0 {
-        return 0.0;
+        return Spread::default();
     }
     let near = || candidates.iter().filter(|c| c.0 >= 0.9 * best);
     let w: f64 = near().map(|c| c.0).sum();
@@ -64,10 +75,14 @@ fn spread_of(candidates: &[(f64, f64, i64, i64)], cell: f64) -> f64 {
         syy += c.0 * dy * dy / w;
         sxy += c.0 * dx * dy / w;
     }
-    // The larger eigenvalue of the 2×2 covariance.
+    // The eigenvalues of the 2×2 covariance, and the larger's eigenvector.
     let half = (sxx + syy) / 2.0;
-    let largest = half + ((sxx - syy).powi(2) / 4.0 + sxy * sxy).sqrt();
-    largest.sqrt() * cell
+    let root = ((sxx - syy).powi(2) / 4.0 + sxy * sxy).sqrt();
+    Spread {
+        largest: (half + root).sqrt() * cell,
+        least: (half - root).max(0.0).sqrt() * cell,
+        axis: 0.5 * (2.0 * sxy).atan2(sxx - syy),
+    }
 }
 
 fn transform(points: &[[f64; 2]], pose: Pose2) -> impl Iterator<Item = [f64; 2]> + '_ {
@@ -468,7 +483,7 @@ pub fn refine(
         data + d.dot(&(prior * d))
     };
     let best = if cost(pose) <= cost(start) { pose } else { start };
-    Match { pose: best, score: score(field, points, best), spread: 0.0 }
+    Match { pose: best, score: score(field, points, best), spread: Spread::default() }
 }
 
 /// The data term's Gauss–Newton Hessian `JᵀJ` at `pose` (x, y, θ): how sharply the field pins
@@ -520,12 +535,16 @@ mod tests {
         let m = correlative(&field, &coarse, &scan, guess, window, 8);
         assert!((m.pose.x - 0.3).abs() < 0.06, "along the corridor the prediction stands: {m:?}");
         assert!(m.pose.y.abs() < 0.03 && m.pose.theta.abs() < 0.01, "across it the walls decide: {m:?}");
-        assert!(m.spread > 0.4, "{m:?}");
+        assert!(m.spread.largest > 0.4, "{m:?}");
+        // ... along it only: across it the near-best translations are one row of cells.
+        assert!(m.spread.least < 0.1, "{m:?}");
+        assert!(m.spread.axis.sin().abs() < 0.05, "the spread lies along the corridor: {m:?}");
         let corner = corner();
         let field = LikelihoodField::new(&corner, 0.05, 0.06, 1.0);
         let coarse = field.max_pooled(4);
         let m = correlative(&field, &coarse, &corner, Pose2::new(0.2, 0.1, 0.0), window, 8);
-        assert!(m.spread < 0.2, "a corner pins the scan: {m:?}");
+        assert!(m.spread.largest < 0.2, "a corner pins the scan: {m:?}");
+        assert!(m.spread.least <= m.spread.largest, "{m:?}");
     }
 
     proptest::proptest! {

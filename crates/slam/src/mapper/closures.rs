@@ -78,8 +78,8 @@ impl Mapper {
         // The spread is measured within the window, so a narrow window asks for a narrower
         // spread: a quarter of the window at most.
         let max_spread = o.loop_max_spread.min(window.linear / 4.0);
-        let (pose, information) =
-            match closure_search(&field, &coarse, points, me, window, true, max_spread, &o) {
+        let Closure { pose, information, across_only } =
+            match closure_search(&field, &coarse, points, me, window, Search::Online, max_spread, &o) {
                 Ok(found) => found,
                 Err(why) => {
                     self.stats.loops_rejected += 1;
@@ -98,7 +98,12 @@ impl Mapper {
                 }
             };
         self.stats.loops_accepted += 1;
-        self.since_loop = 0;
+        if across_only {
+            // It pins the scan across a corridor only: search on for one that pins it along.
+            self.stats.loops_across += 1;
+        } else {
+            self.since_loop = 0;
+        }
         // The edge: scan k seen from scan j, through the closure's pose of k.
         let measurement = self.nodes[j].pose.between(&pose);
         // How far the closure is from where the graph already has scan k: squared, in its own
@@ -124,8 +129,8 @@ impl Mapper {
         let field = closure_field(map, seen, &self.nodes[k].points, me, wide, o);
         let coarse = field.max_pooled(4);
         let max_spread = o.loop_max_spread.min(wide.linear / 4.0);
-        let Ok((pose, information)) =
-            closure_search(&field, &coarse, &self.nodes[k].points, me, wide, true, max_spread, o)
+        let Ok(Closure { pose, information, .. }) =
+            closure_search(&field, &coarse, &self.nodes[k].points, me, wide, Search::Wide, max_spread, o)
         else {
             return;
         };
@@ -171,6 +176,26 @@ impl Mapper {
             _ => self.tentative = Some(found),
         }
     }
+}
+
+/// Which search a closure's match is for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Search {
+    /// Online, in the window the graph's uncertainty bounds.
+    Online,
+    /// Online, in the wide window, to be confirmed ([`MapperOptions::loop_window_wide`]).
+    Wide,
+    /// The final search, against submaps where the graph has them at the end.
+    Final,
+}
+
+/// A closure's match: scan `k`'s pose, the edge's information in its frame, and whether it
+/// pins the scan only across a corridor (no information along it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Closure {
+    pub pose: Pose2,
+    pub information: nalgebra::Matrix3<f64>,
+    pub across_only: bool,
 }
 
 /// Why a loop closure's match was rejected.
@@ -223,10 +248,18 @@ pub(super) fn landing(points: &[[f64; 2]], guess: Pose2, window: Window) -> Opti
 /// assert a place it cannot tell: not a closure; nor is one that scores under the loop score,
 /// or whose scan pins one direction far less than the other (the weakest translational
 /// information under [`MapperOptions::loop_min_conditioning`] of the strongest: only a
-/// corridor's side walls on the map's known part); nor, when the window is `bounded` by the
-/// graph's uncertainty, one outside it. Returns the matched pose and the edge's information.
-/// (The Hessian only for a match that passed the cheaper tests.) The error says why a match
-/// was rejected.
+/// corridor's side walls on the map's known part); nor, when the window is the graph's
+/// uncertainty (the online searches), one outside it. The Hessian only for a match that passed
+/// the cheaper tests; the error says why a match was rejected.
+///
+/// Online, in the window the graph bounds, a match that spreads along one axis only (a
+/// corridor: its near-best translations within half a coarse cell across it) is a closure
+/// across the corridor: the pose where the graph has the scan along it, the match's across it
+/// and its heading, with no information along it (the closure measures nothing there) and
+/// across as much as half a coarse cell (the closures of one corridor, one every half metre,
+/// are matches against the same stretch of the old pass, not independent). A corridor's walls
+/// alone tell a return to it from a parallel corridor no better than the window does, so the
+/// wide window's search (metres) and the final search do not take such closures.
 ///
 /// The refinement is kept only when it scores about as well as the search's pose (within
 /// [`REFINED_SLACK`]). With only a weak prior to hold it, Gauss–Newton can walk off the
@@ -241,31 +274,55 @@ pub(super) fn closure_search(
     points: &[[f64; 2]],
     guess: Pose2,
     window: Window,
-    bounded: bool,
+    search: Search,
     max_spread: f64,
     o: &MapperOptions,
-) -> Result<(Pose2, nalgebra::Matrix3<f64>), Rejection> {
+) -> Result<Closure, Rejection> {
     let found = correlative(field, coarse, points, guess, window, 8);
     let refined = refine(field, points, found.pose, found.pose, weak_prior(points.len()), 20);
-    let m = if refined.score >= found.score - REFINED_SLACK { refined } else { found };
+    let mut m = if refined.score >= found.score - REFINED_SLACK { refined } else { found };
+    let half_cell = coarse.geometry.resolution / 2.0;
+    let across_only =
+        search == Search::Online && found.spread.largest > max_spread && found.spread.least <= half_cell;
+    if across_only {
+        // Along the corridor the match measures nothing: where the graph has the scan.
+        let (ux, uy) = (found.spread.axis.cos(), found.spread.axis.sin());
+        let along = (m.pose.x - guess.x) * ux + (m.pose.y - guess.y) * uy;
+        m.pose = Pose2::new(m.pose.x - along * ux, m.pose.y - along * uy, m.pose.theta);
+    }
     // The search's grid reaches a little past the window; when the window is the graph's
     // uncertainty, a best match out there is farther than it allows: the top of a slope
     // (along a corridor, towards where more of the scan overlaps the map), not a peak.
-    let outside = bounded
+    let outside = search != Search::Final
         && ((m.pose.x - guess.x).abs() > window.linear
             || (m.pose.y - guess.y).abs() > window.linear
             || normalize_angle(m.pose.theta - guess.theta).abs() > window.angular);
     if m.score < o.loop_score || outside {
         return Err(Rejection::NotFound);
     }
-    if found.spread > max_spread {
+    if across_only {
+        let information = across_information(found.spread.axis, half_cell, m.pose.theta);
+        return Ok(Closure { pose: m.pose, information, across_only });
+    }
+    if found.spread.largest > max_spread {
         return Err(Rejection::Ambiguous);
     }
     let h = hessian(field, points, m.pose);
     if translation_conditioning(&h) < o.loop_min_conditioning {
         return Err(Rejection::Ambiguous);
     }
-    Ok((m.pose, closure_information(&h, found.spread, m.pose.theta)))
+    let information = closure_information(&h, found.spread.largest, m.pose.theta);
+    Ok(Closure { pose: m.pose, information, across_only })
+}
+
+/// A closure across a corridor whose axis lies at `axis` (world frame): `sigma` metres across
+/// it, nothing along it, about a degree in heading (as [`closure_information`]); in the frame
+/// at heading `theta`.
+fn across_information(axis: f64, sigma: f64, theta: f64) -> nalgebra::Matrix3<f64> {
+    let n = nalgebra::Vector2::new(-axis.sin(), axis.cos());
+    let mut world = diagonal(0.0, 0.0, 4000.0);
+    world.fixed_view_mut::<2, 2>(0, 0).copy_from(&(n * n.transpose() / (sigma * sigma)));
+    in_frame(&world, theta)
 }
 
 /// How much lower than the correlative search's pose a closure's refinement may score and be
@@ -373,13 +430,89 @@ mod tests {
         // 0.45 m window, but the truth is outside it.
         let guess = Pose2::new(truth.x - 0.55, truth.y, truth.theta);
         let inside = Window { linear: 0.7, angular: 0.2 };
-        let (pose, _) =
-            closure_search(&field, &coarse, &scan, guess, inside, true, 0.3, &o).expect("a clear match");
+        let Closure { pose, .. } =
+            closure_search(&field, &coarse, &scan, guess, inside, Search::Online, 0.3, &o)
+                .expect("a clear match");
         assert!((pose.x - truth.x).hypot(pose.y - truth.y) < 0.03, "{pose:?}");
         let narrow = Window { linear: 0.45, angular: 0.2 };
-        assert_eq!(closure_search(&field, &coarse, &scan, guess, narrow, true, 0.3, &o).ok(), None);
+        assert_eq!(closure_search(&field, &coarse, &scan, guess, narrow, Search::Online, 0.3, &o).ok(), None);
         // A window that does not bound the uncertainty (the final search's) takes it.
-        assert!(closure_search(&field, &coarse, &scan, guess, narrow, false, 0.3, &o).ok().is_some());
+        assert!(closure_search(&field, &coarse, &scan, guess, narrow, Search::Final, 0.3, &o).ok().is_some());
+    }
+
+    /// A corridor 2 m wide along world x, 30 m long (walls every 2.5 cm, off the cells'
+    /// edges), seen from `at` within 5 m with a centimetre of range noise: its field, coarse
+    /// field, and the scan in the robot frame.
+    fn corridor_seen_from(at: Pose2) -> (LikelihoodField, LikelihoodField, Vec<[f64; 2]>) {
+        let walls: Vec<[f64; 2]> = (0..1200)
+            .flat_map(|i| [[-15.0 + i as f64 * 0.025, 1.013], [-15.0 + i as f64 * 0.025, -0.987]])
+            .collect();
+        let o = MapperOptions::default();
+        let rays: Vec<Segment> = walls.iter().map(|w| ([at.x, at.y], *w)).collect();
+        let field = LikelihoodField::new(&walls, o.resolution, o.sigma, 1.5).with_unknown(&rays);
+        let coarse = field.max_pooled(4);
+        let inverse = at.inverse();
+        let scan = walls
+            .iter()
+            .step_by(2)
+            .filter(|w| (w[0] - at.x).abs() < 5.0)
+            .enumerate()
+            .map(|(i, w)| {
+                let jitter = 0.012 * (i as f64 * 2.7).sin();
+                let p = inverse.compose(&Pose2::new(w[0], w[1], 0.0));
+                let r = p.x.hypot(p.y);
+                [p.x * (1.0 + jitter / r), p.y * (1.0 + jitter / r)]
+            })
+            .collect();
+        (field, coarse, scan)
+    }
+
+    #[test]
+    fn a_corridor_closure_pins_the_scan_across_it_only() {
+        let truth = Pose2::new(0.31, 0.137, 0.02);
+        let (field, coarse, scan) = corridor_seen_from(truth);
+        let o = MapperOptions::default();
+        // The graph has the scan 0.4 m off across the corridor, 0.5 m along it, 0.05 rad turned.
+        let guess = Pose2::new(truth.x + 0.5, truth.y + 0.4, truth.theta - 0.05);
+        let window = Window { linear: 1.2, angular: 0.3 };
+        let c = closure_search(&field, &coarse, &scan, guess, window, Search::Online, 0.3, &o)
+            .expect("a closure across the corridor");
+        assert!(c.across_only, "{c:?}");
+        assert!((c.pose.y - truth.y).abs() < 0.05, "across, the walls decide: {c:?}");
+        assert!((c.pose.theta - truth.theta).abs() < 0.015, "and the heading: {c:?}");
+        assert!((c.pose.x - guess.x).abs() < 1e-9, "along, the graph's pose stands: {c:?}");
+        // In the edge's frame (the scan's heading), nothing along the corridor's axis.
+        let along = nalgebra::Vector3::new(c.pose.theta.cos(), -c.pose.theta.sin(), 0.0);
+        assert!((along.transpose() * c.information * along)[0].abs() < 1e-6, "{}", c.information);
+        assert!((c.information.fixed_view::<2, 2>(0, 0).trace() - 100.0).abs() < 1e-6, "{}", c.information);
+        // The wide window's search and the final search do not take it: one corridor's walls
+        // from another's cannot be told there.
+        for search in [Search::Wide, Search::Final] {
+            let found = closure_search(&field, &coarse, &scan, guess, window, search, 0.3, &o);
+            assert!(found.is_err(), "{search:?}: {found:?}");
+        }
+    }
+
+    #[test]
+    fn a_corridor_closure_is_a_closure_once_the_graph_has_it() {
+        // The scan at the truth, the graph 0.4 m off across the corridor: the closure pulls it
+        // across and leaves it where it was along.
+        let truth = Pose2::new(0.31, 0.137, 0.0);
+        let (field, coarse, scan) = corridor_seen_from(truth);
+        let o = MapperOptions::default();
+        let guess = Pose2::new(truth.x + 0.5, truth.y + 0.4, truth.theta);
+        let window = Window { linear: 1.2, angular: 0.3 };
+        let c = closure_search(&field, &coarse, &scan, guess, window, Search::Online, 0.3, &o).unwrap();
+        let mut poses = vec![Pose2::new(0.0, 0.0, 0.0), guess];
+        let edges = [
+            // The chain: the old pass's scan at the origin, the new scan where the graph has it,
+            // weakly held.
+            Edge { from: 0, to: 1, measurement: guess, information: diagonal(1.0, 1.0, 10.0), robust: false },
+            Edge { from: 0, to: 1, measurement: c.pose, information: c.information, robust: true },
+        ];
+        crate::graph::optimize(&mut poses, &edges, 10, 3.0);
+        assert!((poses[1].y - truth.y).abs() < 0.05, "{:?}", poses[1]);
+        assert!((poses[1].x - guess.x).abs() < 0.01, "{:?}", poses[1]);
     }
 
     #[test]

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use rayon::prelude::*;
 use rfidbot_msgs::{Pose2, normalize_angle};
 
-use super::closures::{closure_search, landing};
+use super::closures::{Closure, Search, closure_search, landing};
 use super::{Mapper, MapperOptions, ScanGeometry, Submap, match_information, translation_information};
 use crate::graph::Edge;
 use crate::likelihood::LikelihoodField;
@@ -257,8 +257,9 @@ impl Mapper {
     ) -> Option<Edge> {
         let points = &self.nodes[k].points;
         let guess = self.nodes[k].pose;
-        let (pose, information) =
-            closure_search(field, coarse, points, guess, o.final_window, false, o.loop_max_spread, o).ok()?;
+        let Closure { pose, information, .. } =
+            closure_search(field, coarse, points, guess, o.final_window, Search::Final, o.loop_max_spread, o)
+                .ok()?;
         // Measured from the submap's scan nearest the match: the submap's part the scan
         // overlaps most, and the shortest lever should the submap bend.
         let near_to = |j: &usize| {
