@@ -252,6 +252,11 @@ pub struct MapperStats {
     pub final_rejected: usize,
 }
 
+/// How far the correlative search's near-best translations may spread along the way the robot
+/// went (standard deviation, in coarse cells: all but a few hundredths of their weight in one
+/// cell) for an interval to teach the distance calibration.
+const PINNED_SPREAD: f64 = 0.25;
+
 /// A stretch of the path (about [`MapperOptions::submap_travel`] metres of it) whose key
 /// scans make one map at their current poses: what the final closures match against.
 #[derive(Clone, Debug, PartialEq)]
@@ -743,7 +748,10 @@ impl Mapper {
                         }
                         None => (m, guess, false),
                     };
-                    (refine(field, &points, m.pose, anchor, h_prior / 10.0, 15), recovered)
+                    let mut refined = refine(field, &points, m.pose, anchor, h_prior / 10.0, 15);
+                    // What the search could tell, for the calibration (below).
+                    refined.spread = m.spread;
+                    (refined, recovered)
                 }
             };
             // A scan that lies on next to no known space where the odometry puts it, and found
@@ -769,12 +777,19 @@ impl Mapper {
                 // calibration. (Leaving those out biases the estimate a little where the
                 // odometry is very noisy: the search window, wider for larger odometry turns,
                 // lets more of the overstated turns through than of the understated ones.)
-                // (The direction of motion in the world, where the Hessian is.)
+                // (The direction of motion in the world, where the Hessian is.) And only where
+                // the search itself could tell how far along that way the scan lies (a quick
+                // match had no search: as its Hessian says): along a corridor the Hessian may
+                // feel a door jamb while the search's near-best poses spread along it, and the
+                // match then mostly repeats the prediction (on ring-420m and hall-ring with a
+                // scan every second, such intervals' errors followed the odometry's with a slope
+                // of 0.59): the calibration would learn from itself and wander.
                 let (s, c) = self.nodes[k - 1].pose.theta.sin_cos();
                 let (ux, uy) = if dist > 1e-6 { (delta.x / dist, delta.y / dist) } else { (0.0, 0.0) };
                 let u = nalgebra::Vector3::new(c * ux - s * uy, s * ux + c * uy, 0.0);
+                let told = m.spread.along(u[1].atan2(u[0])) <= PINNED_SPREAD * coarse.geometry.resolution;
                 pinned = (
-                    !recovered && dist > 1e-6 && u.dot(&(h_match * u)) >= 4.0 * nominal[(0, 0)],
+                    !recovered && dist > 1e-6 && told && u.dot(&(h_match * u)) >= 4.0 * nominal[(0, 0)],
                     !recovered && h_match[(2, 2)] >= 4.0 * nominal[(2, 2)],
                 );
             } else {

@@ -57,6 +57,14 @@ pub struct Spread {
     pub axis: f64,
 }
 
+impl Spread {
+    /// The standard deviation along the world direction `direction` (radians), metres.
+    pub fn along(&self, direction: f64) -> f64 {
+        let (s, c) = (direction - self.axis).sin_cos();
+        ((self.largest * c).powi(2) + (self.least * s).powi(2)).sqrt()
+    }
+}
+
 /// The spread of the translations (whole coarse cells `(ix, iy)` of size `cell`) whose score
 /// is within 10 % of the best, weighted by their score.
 fn spread_of(candidates: &[(f64, f64, i64, i64)], cell: f64) -> Spread {
@@ -539,6 +547,9 @@ mod tests {
         // ... along it only: across it the near-best translations are one row of cells.
         assert!(m.spread.least < 0.1, "{m:?}");
         assert!(m.spread.axis.sin().abs() < 0.05, "the spread lies along the corridor: {m:?}");
+        let (along, across) = (m.spread.along(0.0), m.spread.along(std::f64::consts::FRAC_PI_2));
+        assert!((along - m.spread.largest).abs() < 0.01 && (across - m.spread.least).abs() < 0.01, "{m:?}");
+        assert!(m.spread.along(std::f64::consts::PI) > 0.4, "either way along it: {m:?}");
         let corner = corner();
         let field = LikelihoodField::new(&corner, 0.05, 0.06, 1.0);
         let coarse = field.max_pooled(4);

@@ -407,3 +407,18 @@ fn the_last_pass_leaves_corridor_scans_where_the_odometry_holds_them() {
     assert!(refined > 0);
     assert!(polished < plain, "{plain} m without, {polished} m with the last pass");
 }
+
+/// Along a corridor the match of a scan a second apart mostly repeats the prediction, even
+/// where the Hessian feels a door jamb: an interval teaches the distance calibration only
+/// where the search could tell how far along the scan lies. Taught by the others, it learnt
+/// from itself and wandered (here ×1.028 where the truth is ×0.991).
+#[test]
+fn a_corridor_a_scan_a_second_does_not_teach_the_distance_calibration_its_own_prediction() {
+    let records = run_world("hall-ring", 600.0);
+    let (mapper, truth, odo) = map_with(&records, 10, false);
+    let length = |p: &[Stamped]| p.windows(2).map(|w| (w[1].1 - w[0].1).hypot(w[1].2 - w[0].2)).sum::<f64>();
+    let true_scale = length(&truth) / length(&odo);
+    let learnt = mapper.calibration().scale();
+    println!("hall-ring, a scan every second: distance ×{learnt:.4} learnt, ×{true_scale:.4} true");
+    assert!((learnt - true_scale).abs() < 0.01, "×{learnt:.4} learnt, ×{true_scale:.4} true");
+}
