@@ -350,7 +350,7 @@ mod tests {
     use super::*;
     use crate::graph::diagonal;
     use crate::mapper::Node;
-    use crate::mapper::test_rooms::{room_fields, room_seen_from};
+    use crate::mapper::test_rooms::{fields_seen_from, room_fields, room_seen_from, view_from};
     use nalgebra::Matrix3;
     use rfidbot_msgs::{LaserScan, Time};
 
@@ -447,23 +447,8 @@ mod tests {
         let walls: Vec<[f64; 2]> = (0..1200)
             .flat_map(|i| [[-15.0 + i as f64 * 0.025, 1.013], [-15.0 + i as f64 * 0.025, -0.987]])
             .collect();
-        let o = MapperOptions::default();
-        let rays: Vec<Segment> = walls.iter().map(|w| ([at.x, at.y], *w)).collect();
-        let field = LikelihoodField::new(&walls, o.resolution, o.sigma, 1.5).with_unknown(&rays);
-        let coarse = field.max_pooled(4);
-        let inverse = at.inverse();
-        let scan = walls
-            .iter()
-            .step_by(2)
-            .filter(|w| (w[0] - at.x).abs() < 5.0)
-            .enumerate()
-            .map(|(i, w)| {
-                let jitter = 0.012 * (i as f64 * 2.7).sin();
-                let p = inverse.compose(&Pose2::new(w[0], w[1], 0.0));
-                let r = p.x.hypot(p.y);
-                [p.x * (1.0 + jitter / r), p.y * (1.0 + jitter / r)]
-            })
-            .collect();
+        let (field, coarse) = fields_seen_from(&walls, at, &MapperOptions::default());
+        let scan = view_from(at, walls.iter().step_by(2).filter(|w| (w[0] - at.x).abs() < 5.0).copied());
         (field, coarse, scan)
     }
 
