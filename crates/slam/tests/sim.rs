@@ -336,11 +336,13 @@ fn a_loop_the_online_search_missed_is_closed_at_the_end() {
 /// that sees only the far walls, turned onto the corridor behind after 0.35 m: 6.5 m off in
 /// 200 s), and where the scan before does not fit the odometry's heading clearly better
 /// (hall-ring at 865 s, a quarter turn with 17 % of the scan on the map at the prediction,
-/// against 57 % turned: 2.2 m off at 900 s, 41 m at the end).
+/// against 57 % turned: 2.2 m off at 900 s, 41 m at the end), and not at the edge of the
+/// recovery's own ±90° (`seed-test3` at 568 s: a corner turned, 88° by the odometry, taken
+/// for a further 92° onto the corridor behind: 1.9 m off in 600 s, 8 m in 848 s).
 #[test]
 fn a_scan_into_new_space_does_not_overturn_the_odometry() {
     for (world, every, seconds, most) in
-        [("hospital", 30, 200.0, 0.15), ("seed-test3", 40, 300.0, 0.15), ("hall-ring", 10, 900.0, 1.5)]
+        [("hospital", 30, 200.0, 0.15), ("seed-test3", 40, 600.0, 0.15), ("hall-ring", 10, 900.0, 1.5)]
     {
         let (ate, stats) = thinned(world, seconds, every);
         assert_eq!(stats.recoveries, 0, "{world}");

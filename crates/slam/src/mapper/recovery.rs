@@ -92,9 +92,12 @@ pub(super) fn recovery_points(o: &MapperOptions) -> usize {
 /// headings within
 /// [`MapperOptions::recovery_turn`] of the odometry's, and take what fits well, not merely
 /// better (a corridor's glass stretch fits nothing well; a scan of a few points, anywhere).
-/// Not beyond: half-turned, a corridor or a rectangular room looks the same, and the search's
-/// pull towards the odometry is too weak to tell a scan of new space from its mirror image on
-/// the known half. With the heading found, the position is searched again about the
+/// Not beyond, nor at that search's edge (the top of a slope that may go on past it):
+/// half-turned, a corridor or a rectangular room looks the same, and the search's pull
+/// towards the odometry is too weak to tell a scan of new space from its mirror image on the
+/// known half (`seed-test3` with a scan every 4 s: a corner turned, 88° by the odometry, taken
+/// for 180° onto the corridor behind, 92° from the odometry's heading and 0.87 against 0.21;
+/// the map 8 m off). With the heading found, the position is searched again about the
 /// odometry's in the usual window (along a corridor the wide search's position is any): so a
 /// heading is taken only where an error growing evenly along the interval (`travelled`
 /// metres, by the odometry) would have left the position within that window. (The caller
@@ -123,6 +126,11 @@ pub(super) fn recover(
     let r = correlative(field, coarse, points, guess, wide, 6);
     let margin = if at_edge { 0.0 } else { RECOVERY_MARGIN };
     if r.score < m.score + margin || r.score < good {
+        return None;
+    }
+    // Nor a heading at the edge of this search's own window, for the same reason: the truth
+    // may lie past it, where the recovery does not look (half-turned, the look-alike).
+    if normalize_angle(r.pose.theta - guess.theta).abs() >= 0.9 * wide.angular {
         return None;
     }
     // The heading found, the position the odometry's: where the odometry drove on, a heading
@@ -199,6 +207,26 @@ mod tests {
         let near = Pose2::new(truth.x, truth.y, truth.theta - 0.1);
         let m = correlative(&field, &coarse, &scan, near, window, 6);
         assert_eq!(recover(&field, &coarse, &scan, near, 0.0, window, &m, &o), None);
+    }
+
+    #[test]
+    fn a_turn_at_the_edge_of_the_recoverys_own_window_is_not_taken() {
+        // The odometry missed a turn of 1.2 rad on the spot: recovered. Missed by 1.5 rad (past
+        // nine tenths of the recovery's quarter turn), the best heading is at the edge of the
+        // search: the truth might lie past it, where the half-turned look-alike would.
+        let truth = Pose2::new(2.013, 1.537, 0.3);
+        let (field, coarse, scan, o) = room_fields(truth);
+        let window = Window { linear: 0.3, angular: 0.2 };
+        let recovered = |missed: f64| {
+            let guess = Pose2::new(truth.x, truth.y, truth.theta - missed);
+            let m = correlative(&field, &coarse, &scan, guess, window, 6);
+            assert!(m.score < o.recovery_score, "{missed}: {m:?}");
+            recover(&field, &coarse, &scan, guess, 0.0, window, &m, &o)
+        };
+        let (anchor, _) = recovered(1.2).expect("well inside the recovery's window");
+        assert!((anchor.theta - truth.theta).abs() < 0.02, "{anchor:?}");
+        assert_eq!(recovered(1.5), None);
+        assert!(1.5 >= 0.9 * o.recovery_turn && 1.5 < o.recovery_turn, "inside the window, at its edge");
     }
 
     #[test]
