@@ -108,7 +108,11 @@ pub struct MapperOptions {
     /// nothing, the candidate is searched again in a window up to this wide. Such a closure
     /// is only taken when the next wide search, within
     /// [`loop_confirm_travel`](Self::loop_confirm_travel), finds one that moves the graph the
-    /// same way: a wide window lets look-alikes in.
+    /// same way: a wide window lets look-alikes in. Within it too the window is the graph's
+    /// three standard deviations: this bounds the search's cost only where the graph is unsure
+    /// by metres (7 m, as Cartographer's global search; hall-ring with a scan every 3 s came
+    /// back from its 280 m loop 4.7 m off, past the 3 m a window of 4 m takes, its outer
+    /// quarter refused: its map 2.4 m off, 0.48 m at 7 m).
     pub loop_window_wide: Window,
     /// The travel (metres) within which a wide closure must be confirmed ...
     pub loop_confirm_travel: f64,
@@ -190,7 +194,7 @@ impl Default for MapperOptions {
             loop_min_travel: 10.0,
             loop_window: Window { linear: 1.2, angular: 0.45 },
             loop_window_min: Window { linear: 0.3, angular: 0.1 },
-            loop_window_wide: Window { linear: 4.0, angular: 0.45 },
+            loop_window_wide: Window { linear: 7.0, angular: 0.45 },
             loop_confirm_travel: 10.0,
             loop_confirm_agreement: Window { linear: 0.3, angular: 0.035 },
             drift: Drift::default(),

@@ -423,6 +423,26 @@ mod tests {
     }
 
     #[test]
+    fn a_return_metres_off_is_found_in_the_default_wide_window() {
+        // After a long loop the graph has the robot 5 m and 3° off (it is unsure by more): the
+        // default wide window reaches the truth, the two closures confirm each other.
+        let error = Pose2::new(4.0, -3.0, 0.05);
+        let wide = MapperOptions::default().loop_window_wide;
+        let (mut m, walls, seen, truth) = a_pass_and_a_late_return(error);
+        m.try_wide_closure(0, 2, &walls, &seen, wide);
+        m.try_wide_closure(1, 3, &walls, &seen, wide);
+        assert_eq!(m.stats.loops_wide, 2);
+        for k in [2, 3] {
+            let p = m.nodes[k].pose;
+            assert!(
+                (p.x - truth[k].x).hypot(p.y - truth[k].y) < 0.1,
+                "scan {k} at {p:?}, truly {:?}",
+                truth[k]
+            );
+        }
+    }
+
+    #[test]
     fn a_closure_beyond_its_window_is_rejected() {
         let truth = Pose2::new(2.013, 1.537, 0.3);
         let (field, coarse, scan, o) = room_fields(truth);
