@@ -5,7 +5,9 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use rfidbot_logs::{Format, Log, ReadOptions, ReadReport, TimeOrder, read_file, read_file_each};
+use rfidbot_logs::{
+    Format, Log, Next, ReadOptions, ReadReport, TimeOrder, read_file, read_file_each, read_file_until,
+};
 use rfidbot_msgs::Record;
 
 /// Options shared by every command that reads logs.
@@ -45,10 +47,25 @@ pub fn read_log_each(
     args: &ReadArgs,
     say_skipped: bool,
     topics: Option<&'static [&'static str]>,
-    each: impl FnMut(rfidbot_msgs::Record),
+    mut each: impl FnMut(rfidbot_msgs::Record),
+) -> Result<(ReadReport, Format)> {
+    read_log_until(path, args, say_skipped, topics, |r| {
+        each(r);
+        Next::More
+    })
+}
+
+/// [`read_log_each`], `each` saying after each record whether it wants more of its topic
+/// ([`Next`]).
+pub fn read_log_until(
+    path: &Path,
+    args: &ReadArgs,
+    say_skipped: bool,
+    topics: Option<&'static [&'static str]>,
+    each: impl FnMut(rfidbot_msgs::Record) -> Next,
 ) -> Result<(ReadReport, Format)> {
     let options = ReadOptions { lenient: args.lenient, topics };
-    let (report, format) = read_file_each(path, args.from, options, each).context("cannot read")?;
+    let (report, format) = read_file_until(path, args.from, options, each).context("cannot read")?;
     say(path, &report, say_skipped);
     Ok((report, format))
 }

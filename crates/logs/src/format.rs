@@ -8,8 +8,8 @@ use rfidbot_msgs::Record;
 
 use crate::text::maybe_gunzip;
 use crate::{
-    Log, ReadError, ReadOptions, ReadReport, WriteOptions, WriteReport, carmen, mcap_log, player, rfid_log,
-    tum,
+    Log, Next, ReadError, ReadOptions, ReadReport, WriteOptions, WriteReport, carmen, mcap_log, player,
+    rfid_log, tum,
 };
 
 /// A log format rfidbot reads and writes.
@@ -143,6 +143,20 @@ pub fn read_file_each(
     options: ReadOptions,
     mut each: impl FnMut(Record),
 ) -> Result<(ReadReport, Format), ReadError> {
+    read_file_until(path, format, options, |r| {
+        each(r);
+        Next::More
+    })
+}
+
+/// [`read_file_each`], `each` saying after each record whether it wants more of its topic:
+/// the rest of a topic it is done with are passed over (in an MCAP file, not decoded).
+pub fn read_file_until(
+    path: &Path,
+    format: Option<Format>,
+    options: ReadOptions,
+    mut each: impl FnMut(Record) -> Next,
+) -> Result<(ReadReport, Format), ReadError> {
     let io = |source| ReadError::Io { path: path.to_owned(), source };
     let source = path.display().to_string();
     let mut file = std::fs::File::open(path).map_err(io)?;
@@ -167,7 +181,16 @@ pub fn read_file_each(
     let mut bytes = head;
     file.read_to_end(&mut bytes).map_err(io)?;
     let log = read_bytes(&source, &bytes, format, options)?;
-    log.records.into_iter().for_each(each);
+    let mut done: Vec<String> = Vec::new();
+    for r in log.records {
+        if done.contains(&r.topic) {
+            continue;
+        }
+        let topic = r.topic.clone();
+        if each(r) == Next::DoneWithTopic {
+            done.push(topic);
+        }
+    }
     Ok((log.report, format))
 }
 
@@ -338,6 +361,48 @@ mod tests {
         assert_eq!(read_file(&path, None, ReadOptions::default()).unwrap().0.records.len(), 2);
         let bad = McapFile::create(&dir.path().join("no-such-dir/x.mcap"), &WriteOptions::default());
         assert!(bad.err().unwrap().contains("no-such-dir"));
+    }
+
+    #[test]
+    fn a_topic_the_reader_is_done_with_is_passed_over_in_every_format() {
+        use rfidbot_msgs::{Message, Odometry, Pose2, PoseStamped, Time, topics};
+        // Odometry and poses, interleaved; the consumer is done with /odom after its first.
+        let records: Vec<Record> = (1..=6)
+            .map(|n| {
+                let t = Time::from_secs_f64(n as f64);
+                let pose = Pose2::new(n as f64, 0.0, 0.0);
+                if n % 2 == 1 {
+                    Record::new(t, topics::ODOM, Message::Odometry(Odometry { pose, ..Odometry::default() }))
+                } else {
+                    Record::new(t, "/pose", Message::Pose(PoseStamped { frame_id: "map".into(), pose }))
+                }
+            })
+            .collect();
+        let dir = tempfile::tempdir().unwrap();
+        for (name, format, expected) in [
+            (
+                "run.mcap",
+                Format::Mcap,
+                vec![records[0].clone(), records[1].clone(), records[3].clone(), records[5].clone()],
+            ),
+            // CARMEN keeps the odometry only: the first of it.
+            ("run.clf", Format::Carmen, vec![records[0].clone()]),
+        ] {
+            let path = dir.path().join(name);
+            write_file(&path, &records, format, &WriteOptions::default()).unwrap();
+            let mut seen = Vec::new();
+            read_file_until(&path, None, ReadOptions::default(), |r| {
+                let done = if r.topic == topics::ODOM { Next::DoneWithTopic } else { Next::More };
+                seen.push(r);
+                done
+            })
+            .unwrap();
+            assert_eq!(seen, expected, "{name}");
+            // And all of it when the consumer wants more.
+            let mut all = 0;
+            read_file_each(&path, None, ReadOptions::default(), |_| all += 1).unwrap();
+            assert_eq!(all, if format == Format::Mcap { 6 } else { 3 }, "{name}");
+        }
     }
 
     #[test]

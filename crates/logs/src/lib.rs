@@ -29,8 +29,10 @@ mod time_order;
 mod tum;
 
 pub use error::ReadError;
-pub use format::{Format, McapFile, read_bytes, read_file, read_file_each, write_bytes, write_file};
-pub use log::{Log, ReadOptions, ReadReport, WriteOptions, WriteReport, laser_mount};
+pub use format::{
+    Format, McapFile, read_bytes, read_file, read_file_each, read_file_until, write_bytes, write_file,
+};
+pub use log::{Log, Next, ReadOptions, ReadReport, WriteOptions, WriteReport, laser_mount};
 pub use mcap_log::{McapRecorder, RecordError, schemas};
 pub use time_order::TimeOrder;
 pub use tum::{default_pose_topic, pose_of};

@@ -34,6 +34,18 @@ impl ReadOptions {
     }
 }
 
+/// What the consumer of records handed over one by one ([`crate::read_file_until`]) wants
+/// after each.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Next {
+    /// The next record.
+    More,
+    /// No more on this record's topic: the rest of them are passed over unread (an MCAP
+    /// message not decoded), as a topic not asked for (a command that wanted a run's first
+    /// laser mount from /tf need not decode a transform for every odometry reading).
+    DoneWithTopic,
+}
+
 /// What a reader noticed besides the records.
 #[derive(Debug, Default)]
 pub struct ReadReport {

@@ -18,7 +18,7 @@ use rfidbot_msgs::{
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::{Log, ReadError, ReadOptions, ReadReport};
+use crate::{Log, Next, ReadError, ReadOptions, ReadReport};
 
 /// Frame names used in the Foxglove messages.
 pub(crate) const ODOM_FRAME: &str = "odom";
@@ -697,7 +697,10 @@ fn tf_for(record: &Record) -> Option<Record> {
 
 pub(crate) fn read(source: &str, bytes: &[u8], options: ReadOptions) -> Result<Log, ReadError> {
     let mut records = Vec::new();
-    let report = read_from(source, bytes, bytes.len() as u64, options, &mut |r| records.push(r))?;
+    let report = read_from(source, bytes, bytes.len() as u64, options, &mut |r| {
+        records.push(r);
+        Next::More
+    })?;
     Ok(Log { records, report })
 }
 
@@ -723,7 +726,7 @@ pub(crate) fn read_from(
     mut input: impl Read,
     len: u64,
     options: ReadOptions,
-    each: &mut dyn FnMut(Record),
+    each: &mut dyn FnMut(Record) -> Next,
 ) -> Result<ReadReport, ReadError> {
     let io = |e: std::io::Error| ReadError::Io { path: source.into(), source: e };
     let mut magic = [0u8; 8];
@@ -747,6 +750,8 @@ pub(crate) fn read_from(
     let mut at = 0u64;
     let mut report = ReadReport::default();
     let mut index = 0usize;
+    // The topics `each` is done with (a few at most).
+    let mut done: Vec<String> = Vec::new();
     while let Some(event) = reader.next_event() {
         let message = match event {
             Ok(mcap::sans_io::MessageReadEvent::ReadRequest(need)) => {
@@ -764,7 +769,7 @@ pub(crate) fn read_from(
             }
         };
         index += 1;
-        if !options.wants(&message.channel.topic) {
+        if !options.wants(&message.channel.topic) || done.contains(&message.channel.topic) {
             continue;
         }
         let topic = message.channel.topic.clone();
@@ -778,7 +783,11 @@ pub(crate) fn read_from(
         }
         let time = Time::from_nanos(i64::try_from(message.log_time).unwrap_or(i64::MAX));
         match decode(&schema.name, &message.data) {
-            Ok(Some(m)) => each(Record::new(time, topic, m)),
+            Ok(Some(m)) => {
+                if each(Record::new(time, topic, m)) == Next::DoneWithTopic {
+                    done.push(message.channel.topic.clone());
+                }
+            }
             Ok(None) => report.skip(format!("mcap schema {} on {topic}", schema.name)),
             Err(e) => {
                 let error = ReadError::Binary {
@@ -922,6 +931,32 @@ mod tests {
         assert_eq!(log.records, sample()[..1]);
         let both = ReadOptions { topics: Some(&[topics::ODOM, topics::SCAN]), ..ReadOptions::default() };
         assert_eq!(read("x.mcap", &bytes, both).unwrap().records, sample());
+        // A topic the consumer is done with is not decoded either: odometry, then not JSON.
+        let mut w = mcap::Writer::new(Cursor::new(Vec::new())).unwrap();
+        let schema = w.add_schema("foxglove.PoseInFrame", "jsonschema", b"{}").unwrap();
+        let odom = w.add_channel(schema, topics::ODOM, "json", &BTreeMap::new()).unwrap();
+        for (n, data) in [encode(&sample()[1]).unwrap(), b"\xff not json".to_vec()].iter().enumerate() {
+            let time = n as u64 + 1;
+            let header = mcap::records::MessageHeader {
+                channel_id: odom,
+                sequence: 0,
+                log_time: time,
+                publish_time: time,
+            };
+            w.write_to_known_channel(&header, data).unwrap();
+        }
+        w.finish().unwrap();
+        let bytes = w.into_inner().into_inner();
+        let read_odom = |next: Next| {
+            let mut n = 0;
+            read_from("o.mcap", &bytes[..], bytes.len() as u64, ReadOptions::default(), &mut |_| {
+                n += 1;
+                next
+            })
+            .map(|_| n)
+        };
+        assert_eq!(read_odom(Next::DoneWithTopic).unwrap(), 1);
+        assert!(read_odom(Next::More).unwrap_err().to_string().contains("message 2 on /odom"));
         // The text formats alike, through the one entry point.
         let text = crate::write_bytes(&sample(), crate::Format::Carmen, &Default::default()).unwrap().0;
         let all = crate::read_bytes("x.clf", &text, crate::Format::Carmen, ReadOptions::default()).unwrap();
@@ -1138,8 +1173,10 @@ mod tests {
         for step in [1, 3, 7, 4096] {
             let input = Trickle { bytes: &bytes, step };
             let mut got = Vec::new();
-            let report =
-                read_from("x", input, bytes.len() as u64, ReadOptions::default(), &mut |r| got.push(r));
+            let report = read_from("x", input, bytes.len() as u64, ReadOptions::default(), &mut |r| {
+                got.push(r);
+                Next::More
+            });
             assert_eq!(got, records, "{step} bytes a read");
             assert!(report.unwrap().damage.is_none());
         }
@@ -1148,8 +1185,11 @@ mod tests {
         let cut = &bytes[..bytes.len() / 3];
         let input = Trickle { bytes: cut, step: 5 };
         let mut got = Vec::new();
-        let report =
-            read_from("x", input, cut.len() as u64, ReadOptions::default(), &mut |r| got.push(r)).unwrap();
+        let report = read_from("x", input, cut.len() as u64, ReadOptions::default(), &mut |r| {
+            got.push(r);
+            Next::More
+        })
+        .unwrap();
         let from_bytes = read("x", cut, ReadOptions::default()).unwrap();
         assert_eq!(got, from_bytes.records);
         assert_eq!(report.damage, from_bytes.report.damage);

@@ -4,11 +4,12 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use rfidbot_logs::Next;
 use rfidbot_msgs::{Message, Pose2, Record, Time, topics};
 use rfidbot_slam::eval;
 use rfidbot_slam::{Mapper, MapperOptions};
 
-use crate::input::{ReadArgs, poses_on, read_log_each, read_topics, stamped};
+use crate::input::{ReadArgs, poses_on, read_log_until, read_topics, stamped};
 
 /// Build a map from a log's laser scans and odometry: SLAM with loop closure.
 ///
@@ -168,18 +169,19 @@ impl MapArgs {
         }
         // The scans, the odometry, and the laser's mount: the first base_link → laser transform
         // on /tf (a run's /tf also holds the odometry again, a transform for every /odom
-        // record: not kept).
+        // record: not decoded once the mount is found).
         let mut records = Vec::new();
-        let mut mount_kept = false;
         let wanted = Some(&[topics::SCAN, topics::ODOM, topics::TF][..]);
-        read_log_each(&self.log, &self.read, true, wanted, |r| {
+        read_log_until(&self.log, &self.read, true, wanted, |r| {
             if r.topic == topics::TF {
-                if mount_kept || rfidbot_logs::laser_mount(std::slice::from_ref(&r)).is_none() {
-                    return;
+                if rfidbot_logs::laser_mount(std::slice::from_ref(&r)).is_none() {
+                    return Next::More;
                 }
-                mount_kept = true;
+                records.push(r);
+                return Next::DoneWithTopic;
             }
             records.push(r);
+            Next::More
         })?;
         let (laser, mount_source) = laser_mount(self.laser_x, &records);
         let scans = scans_with_odometry(&records);
