@@ -399,16 +399,8 @@ mod tests {
         m.try_wide_closure(0, 2, &walls, &seen, wide);
         assert!(m.tentative.is_some() && m.edges.len() == 3, "held, not yet in the graph");
         m.try_wide_closure(1, 3, &walls, &seen, wide);
-        assert_eq!(m.stats.loops_wide, 2);
         assert_eq!(m.edges.len(), 5);
-        for k in [2, 3] {
-            let p = m.nodes[k].pose;
-            assert!(
-                (p.x - truth[k].x).hypot(p.y - truth[k].y) < 0.1,
-                "scan {k} at {p:?}, truly {:?}",
-                truth[k]
-            );
-        }
+        assert_confirmed_at_the_truth(&m, &truth);
         // Against the same stretch twice, it is one piece of evidence: no confirmation.
         let (mut m, walls, seen, _) = a_pass_and_a_late_return(error);
         m.try_wide_closure(0, 2, &walls, &seen, wide);
@@ -431,6 +423,11 @@ mod tests {
         let (mut m, walls, seen, truth) = a_pass_and_a_late_return(error);
         m.try_wide_closure(0, 2, &walls, &seen, wide);
         m.try_wide_closure(1, 3, &walls, &seen, wide);
+        assert_confirmed_at_the_truth(&m, &truth);
+    }
+
+    /// Both wide closures of the late return taken, its two scans within 0.1 m of the truth.
+    fn assert_confirmed_at_the_truth(m: &Mapper, truth: &[Pose2; 4]) {
         assert_eq!(m.stats.loops_wide, 2);
         for k in [2, 3] {
             let p = m.nodes[k].pose;
