@@ -103,6 +103,12 @@ pub struct MapperOptions {
     pub loop_window: Window,
     /// The narrowest.
     pub loop_window_min: Window,
+    /// When nothing fits in [`loop_window`](Self::loop_window) and the graph is unsure by
+    /// more, a closure across a corridor only (no information along it) is searched for out
+    /// to this, metres: past the window's 1.2 m, within the corridor's own width and short of
+    /// the next corridor over (dense hall-ring's second lap came back into its south corridor
+    /// 1.13 m off across it, every search's best 1.30 m out, and stayed there).
+    pub loop_across_reach: f64,
     /// When the graph's uncertainty is wider than [`loop_window`](Self::loop_window) (a long
     /// stretch of odometry alone: an open hall, a courtyard) and the search within it found
     /// nothing, the candidate is searched again in a window up to this wide. Such a closure
@@ -194,6 +200,7 @@ impl Default for MapperOptions {
             loop_min_travel: 10.0,
             loop_window: Window { linear: 1.2, angular: 0.45 },
             loop_window_min: Window { linear: 0.3, angular: 0.1 },
+            loop_across_reach: 2.0,
             loop_window_wide: Window { linear: 7.0, angular: 0.45 },
             loop_confirm_travel: 10.0,
             loop_confirm_agreement: Window { linear: 0.3, angular: 0.035 },

@@ -78,25 +78,30 @@ impl Mapper {
         // The spread is measured within the window, so a narrow window asks for a narrower
         // spread: a quarter of the window at most.
         let max_spread = o.loop_max_spread.min(window.linear / 4.0);
-        let Closure { pose, information, across_only } =
-            match closure_search(&field, &coarse, points, me, window, Search::Online, max_spread, &o) {
-                Ok(found) => found,
-                Err(why) => {
-                    self.stats.loops_rejected += 1;
-                    // Nothing fits in the window, and the graph is unsure by more than it: search
-                    // wider (once per confirmation's spacing of travel), to be confirmed.
+        let found = closure_search(&field, &coarse, points, me, window, Search::Online, max_spread, &o);
+        let Closure { pose, information, across_only } = match found {
+            Ok(found) => found,
+            Err(why) => {
+                self.stats.loops_rejected += 1;
+                if why != Rejection::NotFound {
+                    return;
+                }
+                // Nothing fits in the window, and the graph is unsure by more than it: across a
+                // corridor, a little farther; else search wider (once per confirmation's
+                // spacing of travel), to be confirmed.
+                if let Some(across) = self.closure_across_beyond(k, &map, &seen, uncertainty, window) {
+                    across
+                } else {
                     let due = self.nodes[k].travel - self.last_wide_travel >= o.loop_map_travel / 2.0;
-                    if why != Rejection::NotFound || !due {
-                        return;
-                    }
                     let wide = self.loop_window(uncertainty, o.loop_window_wide);
-                    if wide.linear > window.linear || wide.angular > window.angular {
+                    if due && (wide.linear > window.linear || wide.angular > window.angular) {
                         self.last_wide_travel = self.nodes[k].travel;
                         self.try_wide_closure(j, k, &map, &seen, wide);
                     }
                     return;
                 }
-            };
+            }
+        };
         self.stats.loops_accepted += 1;
         if across_only {
             // It pins the scan across a corridor only: search on for one that pins it along.
@@ -117,6 +122,35 @@ impl Mapper {
             return;
         }
         self.optimize_all(3);
+    }
+
+    /// Scan `k`'s closure across a corridor only with a map (`map`, `seen`) whose pose
+    /// relative to it is as unsure as `uncertainty`, searched out to
+    /// [`MapperOptions::loop_across_reach`] where the search in `window` found nothing: none
+    /// if the graph is not unsure by more than `window`, or the match is not across a
+    /// corridor only (a match that pins the scan along too, out there, is for the wide
+    /// window's search and its confirmation).
+    fn closure_across_beyond(
+        &self,
+        k: usize,
+        map: &[[f64; 2]],
+        seen: &[Segment],
+        uncertainty: Option<Uncertainty>,
+        window: Window,
+    ) -> Option<Closure> {
+        let o = &self.options;
+        let reach = Window { linear: o.loop_across_reach, angular: o.loop_window.angular };
+        let across = self.loop_window(uncertainty, reach);
+        if across.linear <= window.linear {
+            return None;
+        }
+        let (me, points) = (self.nodes[k].pose, &self.nodes[k].points);
+        let field = closure_field(map, seen, points, me, across, o);
+        let coarse = field.max_pooled(4);
+        let max_spread = o.loop_max_spread.min(across.linear / 4.0);
+        closure_search(&field, &coarse, points, me, across, Search::Online, max_spread, o)
+            .ok()
+            .filter(|c| c.across_only)
     }
 
     /// A closure of scan `k` with `j`'s map (`map`, `seen`) searched in a `wide` window: held
@@ -461,12 +495,54 @@ mod tests {
     /// edges), seen from `at` within 5 m with a centimetre of range noise: its field, coarse
     /// field, and the scan in the robot frame.
     fn corridor_seen_from(at: Pose2) -> (LikelihoodField, LikelihoodField, Vec<[f64; 2]>) {
-        let walls: Vec<[f64; 2]> = (0..1200)
-            .flat_map(|i| [[-15.0 + i as f64 * 0.025, 1.013], [-15.0 + i as f64 * 0.025, -0.987]])
-            .collect();
+        let walls = corridor_walls();
         let (field, coarse) = fields_seen_from(&walls, at, &MapperOptions::default());
         let scan = view_from(at, walls.iter().step_by(2).filter(|w| (w[0] - at.x).abs() < 5.0).copied());
         (field, coarse, scan)
+    }
+
+    /// The corridor's walls (above).
+    fn corridor_walls() -> Vec<[f64; 2]> {
+        (0..1200)
+            .flat_map(|i| [[-15.0 + i as f64 * 0.025, 1.013], [-15.0 + i as f64 * 0.025, -0.987]])
+            .collect()
+    }
+
+    #[test]
+    fn a_return_across_a_corridor_past_the_window_is_found_a_little_farther() {
+        let truth = Pose2::new(0.31, 0.137, 0.0);
+        let (_, _, scan) = corridor_seen_from(truth);
+        let walls = corridor_walls();
+        let seen: Vec<Segment> = walls.iter().map(|w| ([truth.x, truth.y], *w)).collect();
+        // The graph has the scan `across` metres off across the corridor, unsure by a metre.
+        let returned = |across: f64, sigma: f64| {
+            let guess = Pose2::new(truth.x + 0.5, truth.y + across, truth.theta);
+            let mut m = Mapper::new(MapperOptions::default());
+            m.nodes.push(Node {
+                time: Time::from_secs_f64(0.0),
+                pose: guess,
+                odom: guess,
+                points: scan.clone(),
+                scan: LaserScan::default(),
+                travel: 0.0,
+                matched: true,
+            });
+            let u = Uncertainty { position: sigma * sigma, heading: 0.01, ..Uncertainty::default() };
+            let window = m.loop_window(Some(u), m.options.loop_window);
+            (m.closure_across_beyond(0, &walls, &seen, Some(u), window), guess, window)
+        };
+        let (found, guess, window) = returned(1.6, 1.0);
+        assert_eq!(window.linear, 1.2);
+        let (field, coarse, _) = corridor_seen_from(truth);
+        let o = MapperOptions::default();
+        let searched = closure_search(&field, &coarse, &scan, guess, window, Search::Online, 0.3, &o);
+        assert_eq!(searched.err(), Some(Rejection::NotFound), "past the window");
+        let c = found.expect("across the corridor, a little farther");
+        assert!(c.across_only && (c.pose.y - truth.y).abs() < 0.05, "{c:?}");
+        assert!((c.pose.x - guess.x).abs() < 1e-9, "along, the graph's pose stands: {c:?}");
+        // Not past the reach (the next corridor over), nor where the graph is sure to the window.
+        assert!(returned(2.6, 1.0).0.is_none());
+        assert!(returned(1.6, 0.3).0.is_none());
     }
 
     #[test]
