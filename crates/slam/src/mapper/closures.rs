@@ -72,36 +72,31 @@ impl Mapper {
         // loop back).
         let uncertainty = self.adjacency.between(j, k);
         let window = self.loop_window(uncertainty, o.loop_window);
-        let points = &self.nodes[k].points;
-        let field = closure_field(&map, &seen, points, me, window, &o);
-        let coarse = field.max_pooled(4);
-        // The spread is measured within the window, so a narrow window asks for a narrower
-        // spread: a quarter of the window at most.
-        let max_spread = o.loop_max_spread.min(window.linear / 4.0);
-        let found = closure_search(&field, &coarse, points, me, window, Search::Online, max_spread, &o);
-        let Closure { pose, information, across_only } = match found {
-            Ok(found) => found,
-            Err(why) => {
-                self.stats.loops_rejected += 1;
-                if why != Rejection::NotFound {
-                    return;
-                }
-                // Nothing fits in the window, and the graph is unsure by more than it: across a
-                // corridor, a little farther; else search wider (once per confirmation's
-                // spacing of travel), to be confirmed.
-                if let Some(across) = self.closure_across_beyond(k, &map, &seen, uncertainty, window) {
-                    across
-                } else {
-                    let due = self.nodes[k].travel - self.last_wide_travel >= o.loop_map_travel / 2.0;
-                    let wide = self.loop_window(uncertainty, o.loop_window_wide);
-                    if due && (wide.linear > window.linear || wide.angular > window.angular) {
-                        self.last_wide_travel = self.nodes[k].travel;
-                        self.try_wide_closure(j, k, &map, &seen, wide);
+        let Closure { pose, information, across_only } =
+            match self.search_map(k, &map, &seen, window, Search::Online) {
+                Ok(found) => found,
+                Err(why) => {
+                    if why != Rejection::NotFound {
+                        self.stats.loops_rejected += 1;
+                        return;
                     }
-                    return;
+                    // Nothing fits in the window, and the graph is unsure by more than it: across a
+                    // corridor, a little farther; else search wider (once per confirmation's
+                    // spacing of travel), to be confirmed.
+                    if let Some(across) = self.closure_across_beyond(k, &map, &seen, uncertainty, window) {
+                        across
+                    } else {
+                        self.stats.loops_rejected += 1;
+                        let due = self.nodes[k].travel - self.last_wide_travel >= o.loop_map_travel / 2.0;
+                        let wide = self.loop_window(uncertainty, o.loop_window_wide);
+                        if due && (wide.linear > window.linear || wide.angular > window.angular) {
+                            self.last_wide_travel = self.nodes[k].travel;
+                            self.try_wide_closure(j, k, &map, &seen, wide);
+                        }
+                        return;
+                    }
                 }
-            }
-        };
+            };
         self.stats.loops_accepted += 1;
         if across_only {
             // It pins the scan across a corridor only: search on for one that pins it along.
@@ -144,13 +139,27 @@ impl Mapper {
         if across.linear <= window.linear {
             return None;
         }
+        self.search_map(k, map, seen, across, Search::Online).ok().filter(|c| c.across_only)
+    }
+
+    /// Scan `k` matched against a closure's map (`map`, `seen`) about where the graph has it,
+    /// in `window`: [`closure_search`] on the map's field where the scan can land.
+    fn search_map(
+        &self,
+        k: usize,
+        map: &[[f64; 2]],
+        seen: &[Segment],
+        window: Window,
+        search: Search,
+    ) -> Result<Closure, Rejection> {
+        let o = &self.options;
         let (me, points) = (self.nodes[k].pose, &self.nodes[k].points);
-        let field = closure_field(map, seen, points, me, across, o);
+        let field = closure_field(map, seen, points, me, window, o);
         let coarse = field.max_pooled(4);
-        let max_spread = o.loop_max_spread.min(across.linear / 4.0);
-        closure_search(&field, &coarse, points, me, across, Search::Online, max_spread, o)
-            .ok()
-            .filter(|c| c.across_only)
+        // The spread is measured within the window, so a narrow window asks for a narrower
+        // spread: a quarter of the window at most.
+        let max_spread = o.loop_max_spread.min(window.linear / 4.0);
+        closure_search(&field, &coarse, points, me, window, search, max_spread, o)
     }
 
     /// A closure of scan `k` with `j`'s map (`map`, `seen`) searched in a `wide` window: held
@@ -158,16 +167,11 @@ impl Mapper {
     /// join the graph and it is optimised. Without the robust kernel: confirmed, they are
     /// trusted, and the kernel would all but ignore a closure metres from the graph's poses.
     fn try_wide_closure(&mut self, j: usize, k: usize, map: &[[f64; 2]], seen: &[Segment], wide: Window) {
-        let o = &self.options;
         let me = self.nodes[k].pose;
-        let field = closure_field(map, seen, &self.nodes[k].points, me, wide, o);
-        let coarse = field.max_pooled(4);
-        let max_spread = o.loop_max_spread.min(wide.linear / 4.0);
-        let Ok(Closure { pose, information, .. }) =
-            closure_search(&field, &coarse, &self.nodes[k].points, me, wide, Search::Wide, max_spread, o)
-        else {
+        let Ok(Closure { pose, information, .. }) = self.search_map(k, map, seen, wide, Search::Wide) else {
             return;
         };
+        let o = &self.options;
         // In the window's outer quarter a match is more likely the top of a slope than a peak.
         let d = me.between(&pose);
         if (pose.x - me.x).abs().max((pose.y - me.y).abs()) > 0.75 * wide.linear
