@@ -122,6 +122,13 @@ pub fn score(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2) -> f64 {
     mean_known(s, n, points.len()) * field.score_scale()
 }
 
+/// The sum of the known values of `points` (robot frame) at `pose` over all the points (one on
+/// unknown space counts 0), on the field's [`score_scale`](LikelihoodField::score_scale).
+pub fn total_score(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2) -> f64 {
+    let (s, _) = known_sum(field, transform(points, pose));
+    s / points.len().max(1) as f64 * field.score_scale()
+}
+
 /// The share of `points` (robot frame) at `pose` that fall on the field's known space.
 pub fn coverage(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2) -> f64 {
     let (_, known) = known_sum(field, transform(points, pose));

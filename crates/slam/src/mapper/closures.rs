@@ -7,7 +7,7 @@ use rfidbot_msgs::{Pose2, normalize_angle};
 use super::{Mapper, MapperOptions, Tentative, translation_conditioning};
 use crate::graph::{Edge, diagonal, in_frame};
 use crate::likelihood::{Bounds, LikelihoodField, Segment};
-use crate::matcher::{Window, correlative, hessian, refine, weak_prior};
+use crate::matcher::{Window, correlative, coverage, hessian, refine, total_score, weak_prior};
 use crate::uncertainty::Uncertainty;
 
 impl Mapper {
@@ -72,7 +72,7 @@ impl Mapper {
         // loop back).
         let uncertainty = self.adjacency.between(j, k);
         let window = self.loop_window(uncertainty, o.loop_window);
-        let Closure { pose, information, across_only } =
+        let Closure { pose, information, across_only, axis, fit, coverage } =
             match self.search_map(k, &map, &seen, window, Search::Online) {
                 Ok(found) => found,
                 Err(why) => {
@@ -97,6 +97,17 @@ impl Mapper {
                     }
                 }
             };
+        if across_only && coverage <= LOOK_ALIKE_COVERAGE {
+            // One corridor over, the scan fits the map better: this closure is its look-alike,
+            // and the graph metres off. Held for a second to confirm it, as a wide closure.
+            let reach = self.loop_window(uncertainty, o.loop_window_wide).linear;
+            let points = &self.nodes[k].points;
+            if let Some(t) = across_look_alike(points, &map, &seen, fit, axis, window.linear, reach, &o) {
+                let pose = Pose2::new(pose.x - t * axis.sin(), pose.y + t * axis.cos(), pose.theta);
+                self.hold_for_confirmation(j, k, pose, information);
+                return;
+            }
+        }
         self.stats.loops_accepted += 1;
         if across_only {
             // It pins the scan across a corridor only: search on for one that pins it along.
@@ -162,16 +173,13 @@ impl Mapper {
         closure_search(&field, &coarse, points, me, window, search, max_spread, o)
     }
 
-    /// A closure of scan `k` with `j`'s map (`map`, `seen`) searched in a `wide` window: held
-    /// until the next one confirms it (see [`MapperOptions::loop_window_wide`]), then both
-    /// join the graph and it is optimised. Without the robust kernel: confirmed, they are
-    /// trusted, and the kernel would all but ignore a closure metres from the graph's poses.
+    /// A closure of scan `k` with `j`'s map (`map`, `seen`) searched in a `wide` window, held
+    /// for a second to confirm it ([`Mapper::hold_for_confirmation`]).
     fn try_wide_closure(&mut self, j: usize, k: usize, map: &[[f64; 2]], seen: &[Segment], wide: Window) {
         let me = self.nodes[k].pose;
         let Ok(Closure { pose, information, .. }) = self.search_map(k, map, seen, wide, Search::Wide) else {
             return;
         };
-        let o = &self.options;
         // In the window's outer quarter a match is more likely the top of a slope than a peak.
         let d = me.between(&pose);
         if (pose.x - me.x).abs().max((pose.y - me.y).abs()) > 0.75 * wide.linear
@@ -179,6 +187,23 @@ impl Mapper {
         {
             return;
         }
+        self.hold_for_confirmation(j, k, pose, information);
+    }
+
+    /// A closure of scan `k` with old scan `j` at `pose` that moves the graph by metres (found
+    /// in a wide window, or across a corridor one corridor over): held until the next such one
+    /// confirms it ([`MapperOptions::loop_window_wide`]), then both join the graph and it is
+    /// optimised. Without the robust kernel: confirmed, they are trusted, and the kernel would
+    /// all but ignore a closure metres from the graph's poses.
+    fn hold_for_confirmation(
+        &mut self,
+        j: usize,
+        k: usize,
+        pose: Pose2,
+        information: nalgebra::Matrix3<f64>,
+    ) {
+        let me = self.nodes[k].pose;
+        let o = &self.options;
         let edge = Edge {
             from: j,
             to: k,
@@ -234,6 +259,13 @@ pub(super) struct Closure {
     pub pose: Pose2,
     pub information: nalgebra::Matrix3<f64>,
     pub across_only: bool,
+    /// The corridor's axis in the world, radians (of a closure across a corridor only).
+    pub axis: f64,
+    /// Where the scan fits the map (of a closure across a corridor only, `pose` is moved
+    /// along the corridor to where the graph has the scan).
+    pub fit: Pose2,
+    /// The share of the scan on the map's known space at `fit`.
+    pub coverage: f64,
 }
 
 /// Why a loop closure's match was rejected.
@@ -319,6 +351,7 @@ pub(super) fn closure_search(
     let found = correlative(field, coarse, points, guess, window, 8);
     let refined = refine(field, points, found.pose, found.pose, weak_prior(points.len()), 20);
     let mut m = if refined.score >= found.score - REFINED_SLACK { refined } else { found };
+    let fit = m.pose;
     let half_cell = coarse.geometry.resolution / 2.0;
     let across_only =
         search == Search::Online && found.spread.largest > max_spread && found.spread.least <= half_cell;
@@ -340,7 +373,15 @@ pub(super) fn closure_search(
     }
     if across_only {
         let information = across_information(found.spread.axis, half_cell, m.pose.theta);
-        return Ok(Closure { pose: m.pose, information, across_only });
+        let coverage = coverage(field, points, fit);
+        return Ok(Closure {
+            pose: m.pose,
+            information,
+            across_only,
+            axis: found.spread.axis,
+            fit,
+            coverage,
+        });
     }
     if found.spread.largest > max_spread {
         return Err(Rejection::Ambiguous);
@@ -350,8 +391,61 @@ pub(super) fn closure_search(
         return Err(Rejection::Ambiguous);
     }
     let information = closure_information(&h, found.spread.largest, m.pose.theta);
-    Ok(Closure { pose: m.pose, information, across_only })
+    Ok(Closure {
+        pose: m.pose,
+        information,
+        across_only,
+        axis: found.spread.axis,
+        fit,
+        coverage: coverage(field, points, fit),
+    })
 }
+
+/// Whether `points` (robot frame), matched at `fit` across a corridor along `axis` (world,
+/// radians) with a map (`map`, `seen`) in a window `window` metres wide, fit the map better one
+/// corridor over: the offset across the corridor (metres, along its left normal), past the
+/// window and within `reach`, where all their values together score [`LOOK_ALIKE_MARGIN`]
+/// times as much as at `fit`; the best of those. A corridor's look-alike one corridor over
+/// lays the scan's near wall on the map's far one and its far wall on space the map never saw,
+/// which scores nothing: about half of what the truth scores, where both walls fit. (The
+/// match's own score, over the points on known space only, cannot tell the two apart.)
+#[allow(clippy::too_many_arguments)]
+fn across_look_alike(
+    points: &[[f64; 2]],
+    map: &[[f64; 2]],
+    seen: &[Segment],
+    fit: Pose2,
+    axis: f64,
+    window: f64,
+    reach: f64,
+    o: &MapperOptions,
+) -> Option<f64> {
+    if reach <= window {
+        return None;
+    }
+    let field = closure_field(map, seen, points, fit, Window { linear: reach, angular: 0.0 }, o);
+    let (nx, ny) = (-axis.sin(), axis.cos());
+    let at = |t: f64| total_score(&field, points, Pose2::new(fit.x + t * nx, fit.y + t * ny, fit.theta));
+    let here = at(0.0);
+    let steps = (reach / o.resolution).ceil() as i64;
+    (-steps..=steps)
+        .map(|i| i as f64 * o.resolution)
+        .filter(|t| t.abs() > window)
+        .map(|t| (t, at(t)))
+        .filter(|&(_, v)| v > here * LOOK_ALIKE_MARGIN)
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(t, _)| t)
+}
+
+/// How much better a fit one corridor over must score for a closure across the corridor to
+/// be its look-alike ([`across_look_alike`]): the truth scores about twice the look-alike.
+const LOOK_ALIKE_MARGIN: f64 = 1.6;
+
+/// The most of a scan on the map's known space for its closure across a corridor to be asked
+/// whether it is a look-alike one corridor over, which lays about half the scan on space the
+/// map never saw (those of the simulated logs, 39–54 %). Asking costs a field as wide as the
+/// graph's uncertainty.
+const LOOK_ALIKE_COVERAGE: f64 = 0.6;
 
 /// A closure across a corridor whose axis lies at `axis` (world frame): `sigma` metres across
 /// it, nothing along it, about a degree in heading (as [`closure_information`]); in the frame
@@ -547,6 +641,37 @@ mod tests {
         // Not past the reach (the next corridor over), nor where the graph is sure to the window.
         assert!(returned(2.6, 1.0).0.is_none());
         assert!(returned(1.6, 0.3).0.is_none());
+    }
+
+    #[test]
+    fn a_closure_one_corridor_over_is_taken_for_its_look_alike() {
+        let truth = Pose2::new(0.31, 0.137, 0.0);
+        let walls = corridor_walls();
+        // Both walls within 5 m (the pairs alternate: every third point takes from both).
+        let scan =
+            view_from(truth, walls.iter().step_by(3).filter(|w| (w[0] - truth.x).abs() < 5.0).copied());
+        let seen: Vec<Segment> = walls.iter().map(|w| ([truth.x, truth.y], *w)).collect();
+        let o = MapperOptions::default();
+        let window = o.loop_window;
+        let closure = |guess: Pose2| {
+            let field = closure_field(&walls, &seen, &scan, guess, window, &o);
+            let coarse = field.max_pooled(4);
+            closure_search(&field, &coarse, &scan, guess, window, Search::Online, 0.3, &o).expect("a fit")
+        };
+        // The graph has the scan one corridor over, 2 m up: in its window the search finds only
+        // the look-alike (the scan's lower wall on the map's upper one), across the corridor.
+        let c = closure(Pose2::new(truth.x + 0.5, truth.y + 2.0, truth.theta));
+        assert!(c.across_only && (c.fit.y - truth.y - 2.0).abs() < 0.05, "{c:?}");
+        let t = across_look_alike(&scan, &walls, &seen, c.fit, c.axis, window.linear, 3.0, &o)
+            .expect("the truth one corridor over");
+        let y = c.fit.y + t * c.axis.cos();
+        assert!((y - truth.y).abs() < 0.05, "moved to {y}, truly {}", truth.y);
+        // Not past a reach no wider than the window.
+        assert_eq!(across_look_alike(&scan, &walls, &seen, c.fit, c.axis, window.linear, 1.2, &o), None);
+        // A closure at the truth has no better fit across.
+        let c = closure(Pose2::new(truth.x + 0.5, truth.y + 0.4, truth.theta));
+        assert!(c.across_only && (c.fit.y - truth.y).abs() < 0.05, "{c:?}");
+        assert_eq!(across_look_alike(&scan, &walls, &seen, c.fit, c.axis, window.linear, 3.0, &o), None);
     }
 
     #[test]
