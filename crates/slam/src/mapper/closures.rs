@@ -72,7 +72,7 @@ impl Mapper {
         // loop back).
         let uncertainty = self.adjacency.between(j, k);
         let window = self.loop_window(uncertainty, o.loop_window);
-        let Closure { pose, information, across_only, axis, fit, coverage } =
+        let Closure { pose, information, across } =
             match self.search_map(k, &map, &seen, window, Search::Online) {
                 Ok(found) => found,
                 Err(why) => {
@@ -97,7 +97,7 @@ impl Mapper {
                     }
                 }
             };
-        if across_only && coverage <= LOOK_ALIKE_COVERAGE {
+        if let Some(Across { axis, fit, .. }) = across.filter(|a| a.coverage <= LOOK_ALIKE_COVERAGE) {
             // One corridor over, the scan fits the map better: this closure is its look-alike,
             // and the graph metres off. Held for a second to confirm it, as a wide closure.
             let reach = self.loop_window(uncertainty, o.loop_window_wide).linear;
@@ -109,7 +109,7 @@ impl Mapper {
             }
         }
         self.stats.loops_accepted += 1;
-        if across_only {
+        if across.is_some() {
             // It pins the scan across a corridor only: search on for one that pins it along.
             self.stats.loops_across += 1;
         } else {
@@ -150,7 +150,7 @@ impl Mapper {
         if across.linear <= window.linear {
             return None;
         }
-        self.search_map(k, map, seen, across, Search::Online).ok().filter(|c| c.across_only)
+        self.search_map(k, map, seen, across, Search::Online).ok().filter(|c| c.across.is_some())
     }
 
     /// Scan `k` matched against a closure's map (`map`, `seen`) about where the graph has it,
@@ -252,17 +252,22 @@ pub(super) enum Search {
     Final,
 }
 
-/// A closure's match: scan `k`'s pose, the edge's information in its frame, and whether it
-/// pins the scan only across a corridor (no information along it).
+/// A closure's match: scan `k`'s pose, the edge's information in its frame, and, when it
+/// pins the scan only across a corridor (no information along it), how.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) struct Closure {
     pub pose: Pose2,
     pub information: nalgebra::Matrix3<f64>,
-    pub across_only: bool,
-    /// The corridor's axis in the world, radians (of a closure across a corridor only).
+    pub across: Option<Across>,
+}
+
+/// A closure across a corridor only.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Across {
+    /// The corridor's axis in the world, radians.
     pub axis: f64,
-    /// Where the scan fits the map (of a closure across a corridor only, `pose` is moved
-    /// along the corridor to where the graph has the scan).
+    /// Where the scan fits the map (the closure's pose is moved along the corridor to where
+    /// the graph has the scan).
     pub fit: Pose2,
     /// The share of the scan on the map's known space at `fit`.
     pub coverage: f64,
@@ -351,10 +356,10 @@ pub(super) fn closure_search(
     let found = correlative(field, coarse, points, guess, window, 8);
     let refined = refine(field, points, found.pose, found.pose, weak_prior(points.len()), 20);
     let mut m = if refined.score >= found.score - REFINED_SLACK { refined } else { found };
-    let fit = m.pose;
     let half_cell = coarse.geometry.resolution / 2.0;
     let across_only =
         search == Search::Online && found.spread.largest > max_spread && found.spread.least <= half_cell;
+    let fit = m.pose;
     if across_only {
         // Along the corridor the match measures nothing: where the graph has the scan.
         let (ux, uy) = (found.spread.axis.cos(), found.spread.axis.sin());
@@ -373,15 +378,8 @@ pub(super) fn closure_search(
     }
     if across_only {
         let information = across_information(found.spread.axis, half_cell, m.pose.theta);
-        let coverage = coverage(field, points, fit);
-        return Ok(Closure {
-            pose: m.pose,
-            information,
-            across_only,
-            axis: found.spread.axis,
-            fit,
-            coverage,
-        });
+        let across = Across { axis: found.spread.axis, fit, coverage: coverage(field, points, fit) };
+        return Ok(Closure { pose: m.pose, information, across: Some(across) });
     }
     if found.spread.largest > max_spread {
         return Err(Rejection::Ambiguous);
@@ -391,14 +389,7 @@ pub(super) fn closure_search(
         return Err(Rejection::Ambiguous);
     }
     let information = closure_information(&h, found.spread.largest, m.pose.theta);
-    Ok(Closure {
-        pose: m.pose,
-        information,
-        across_only,
-        axis: found.spread.axis,
-        fit,
-        coverage: coverage(field, points, fit),
-    })
+    Ok(Closure { pose: m.pose, information, across: None })
 }
 
 /// Whether `points` (robot frame), matched at `fit` across a corridor along `axis` (world,
@@ -636,7 +627,7 @@ mod tests {
         let searched = closure_search(&field, &coarse, &scan, guess, window, Search::Online, 0.3, &o);
         assert_eq!(searched.err(), Some(Rejection::NotFound), "past the window");
         let c = found.expect("across the corridor, a little farther");
-        assert!(c.across_only && (c.pose.y - truth.y).abs() < 0.05, "{c:?}");
+        assert!(c.across.is_some() && (c.pose.y - truth.y).abs() < 0.05, "{c:?}");
         assert!((c.pose.x - guess.x).abs() < 1e-9, "along, the graph's pose stands: {c:?}");
         // Not past the reach (the next corridor over), nor where the graph is sure to the window.
         assert!(returned(2.6, 1.0).0.is_none());
@@ -660,18 +651,18 @@ mod tests {
         };
         // The graph has the scan one corridor over, 2 m up: in its window the search finds only
         // the look-alike (the scan's lower wall on the map's upper one), across the corridor.
-        let c = closure(Pose2::new(truth.x + 0.5, truth.y + 2.0, truth.theta));
-        assert!(c.across_only && (c.fit.y - truth.y - 2.0).abs() < 0.05, "{c:?}");
-        let t = across_look_alike(&scan, &walls, &seen, c.fit, c.axis, window.linear, 3.0, &o)
+        let a = closure(Pose2::new(truth.x + 0.5, truth.y + 2.0, truth.theta)).across.expect("across");
+        assert!((a.fit.y - truth.y - 2.0).abs() < 0.05, "{a:?}");
+        let t = across_look_alike(&scan, &walls, &seen, a.fit, a.axis, window.linear, 3.0, &o)
             .expect("the truth one corridor over");
-        let y = c.fit.y + t * c.axis.cos();
+        let y = a.fit.y + t * a.axis.cos();
         assert!((y - truth.y).abs() < 0.05, "moved to {y}, truly {}", truth.y);
         // Not past a reach no wider than the window.
-        assert_eq!(across_look_alike(&scan, &walls, &seen, c.fit, c.axis, window.linear, 1.2, &o), None);
+        assert_eq!(across_look_alike(&scan, &walls, &seen, a.fit, a.axis, window.linear, 1.2, &o), None);
         // A closure at the truth has no better fit across.
-        let c = closure(Pose2::new(truth.x + 0.5, truth.y + 0.4, truth.theta));
-        assert!(c.across_only && (c.fit.y - truth.y).abs() < 0.05, "{c:?}");
-        assert_eq!(across_look_alike(&scan, &walls, &seen, c.fit, c.axis, window.linear, 3.0, &o), None);
+        let a = closure(Pose2::new(truth.x + 0.5, truth.y + 0.4, truth.theta)).across.expect("across");
+        assert!((a.fit.y - truth.y).abs() < 0.05, "{a:?}");
+        assert_eq!(across_look_alike(&scan, &walls, &seen, a.fit, a.axis, window.linear, 3.0, &o), None);
     }
 
     #[test]
@@ -684,7 +675,7 @@ mod tests {
         let window = Window { linear: 1.2, angular: 0.3 };
         let c = closure_search(&field, &coarse, &scan, guess, window, Search::Online, 0.3, &o)
             .expect("a closure across the corridor");
-        assert!(c.across_only, "{c:?}");
+        assert!(c.across.is_some(), "{c:?}");
         assert!((c.pose.y - truth.y).abs() < 0.05, "across, the walls decide: {c:?}");
         assert!((c.pose.theta - truth.theta).abs() < 0.015, "and the heading: {c:?}");
         assert!((c.pose.x - guess.x).abs() < 1e-9, "along, the graph's pose stands: {c:?}");
