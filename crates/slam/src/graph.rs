@@ -1,7 +1,7 @@
-//! A pose graph over SE(2) optimised by Gauss–Newton with a robust Cauchy kernel, the normal
-//! equations solved by faer's sparse Cholesky under a fill-reducing (AMD) ordering, so each
-//! iteration stays near linear in the number of poses for the sparse graphs SLAM makes, loop
-//! closures included.
+//! A pose graph over SE(2) optimised by Gauss–Newton (damped where a step would raise the
+//! error) with a robust Cauchy kernel, the normal equations solved by faer's sparse Cholesky
+//! under a fill-reducing (AMD) ordering, so each iteration stays near linear in the number of
+//! poses for the sparse graphs SLAM makes, loop closures included.
 
 use faer::linalg::solvers::SolveCore;
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
@@ -66,82 +66,167 @@ fn linearize(xi: Pose2, xj: Pose2, z: Pose2) -> ([f64; 3], [[f64; 3]; 3], [[f64;
     ([et[0], et[1], eth], a, b)
 }
 
+/// The weight edge `e`'s kernel gives its error `err`, and the error's cost: for a robust edge
+/// the Cauchy kernel's (`cauchy` is its scale in standard deviations), else 1 and the squared
+/// error in its information's units.
+fn weighed(err: &[f64; 3], e: &Edge, cauchy: f64) -> (f64, f64) {
+    let info = &e.information;
+    let chi2: f64 = (0..3).map(|m| (0..3).map(|k| err[m] * info[(m, k)] * err[k]).sum::<f64>()).sum();
+    if e.robust {
+        let c2 = cauchy * cauchy;
+        (1.0 / (1.0 + chi2 / c2), c2 * (1.0 + chi2 / c2).ln())
+    } else {
+        (1.0, chi2)
+    }
+}
+
+/// The total (robust) weighted squared error of `edges` at `poses`.
+fn cost(poses: &[Pose2], edges: &[Edge], cauchy: f64) -> f64 {
+    edges.iter().map(|e| weighed(&linearize(poses[e.from], poses[e.to], e.measurement).0, e, cauchy).1).sum()
+}
+
+/// The normal equations H Δ = −b of a graph at its poses.
+struct NormalEquations {
+    /// The lower triangle of H (duplicates to be summed).
+    triplets: Vec<Triplet<usize, usize, f64>>,
+    b: Vec<f64>,
+    /// H's diagonal, for the damping.
+    diagonal: Vec<f64>,
+    /// The total (robust) weighted squared error at the poses.
+    total: f64,
+}
+
+/// The normal equations of `edges` at `poses`.
+#[allow(clippy::needless_range_loop, reason = "3×3 block products read clearest as index loops")]
+fn normal_equations(poses: &[Pose2], edges: &[Edge], cauchy: f64) -> NormalEquations {
+    let n = poses.len();
+    let mut triplets: Vec<Triplet<usize, usize, f64>> = Vec::with_capacity(edges.len() * 27 + 9 * n);
+    let mut b = vec![0.0; 3 * n];
+    let mut diagonal = vec![0.0; 3 * n];
+    let mut total = 0.0;
+    for e in edges {
+        let (err, ja, jb) = linearize(poses[e.from], poses[e.to], e.measurement);
+        let info = &e.information;
+        let (w, rho) = weighed(&err, e, cauchy);
+        total += rho;
+        let blocks = [(e.from, &ja), (e.to, &jb)];
+        for (pi, ji) in blocks {
+            for (pk, jk) in blocks {
+                for r in 0..3 {
+                    for col in 0..3 {
+                        let (row, column) = (3 * pi + r, 3 * pk + col);
+                        if row < column {
+                            continue;
+                        }
+                        let v: f64 = (0..3)
+                            .map(|m| (0..3).map(|q| ji[m][r] * info[(m, q)] * jk[q][col]).sum::<f64>())
+                            .sum::<f64>()
+                            * w;
+                        if v != 0.0 {
+                            triplets.push(Triplet::new(row, column, v));
+                            if row == column {
+                                diagonal[row] += v;
+                            }
+                        }
+                    }
+                }
+            }
+            for r in 0..3 {
+                let v: f64 = (0..3)
+                    .map(|m| (0..3).map(|q| ji[m][r] * info[(m, q)] * err[q]).sum::<f64>())
+                    .sum::<f64>()
+                    * w;
+                b[3 * pi + r] += v;
+            }
+        }
+    }
+    // Hold pose 0 where it is; a tiny damping keeps the system well posed.
+    for k in 0..3 {
+        triplets.push(Triplet::new(k, k, 1e9));
+    }
+    for k in 0..3 * n {
+        triplets.push(Triplet::new(k, k, 1e-6));
+    }
+    NormalEquations { triplets, b, diagonal, total }
+}
+
 /// Optimises `poses` (pose 0 held fixed) for `iterations` at most; `cauchy` is the robust
 /// kernel's scale in units of the error's standard deviations. Returns the final total
 /// (robust) weighted squared error.
-#[allow(clippy::needless_range_loop, reason = "3×3 block products read clearest as index loops")]
+///
+/// Each iteration takes the Gauss–Newton step if it lowers the error, as it nearly always
+/// does. Where it does not (a graph pinned weakly in some direction, a corridor's chain of
+/// matches along it, given a closure metres off: the linearisation's step overshoots, and
+/// undamped the steps grow until the graph is torn apart), the step is damped, Levenberg–
+/// Marquardt's way, until one does; the damping eases off again with each step taken.
 pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: f64) -> f64 {
     let n = poses.len();
     if n < 2 || edges.is_empty() {
         return 0.0;
     }
     let mut last = f64::INFINITY;
+    // Marquardt's λ, in units of H's diagonal: 0 is the Gauss–Newton step.
+    let mut damping = 0.0;
     // The symbolic factorisation (the fill-reducing ordering and the factor's pattern) depends
-    // on the matrix's pattern alone: an iteration whose pattern is the last one's reuses it.
+    // on the matrix's pattern alone: an iteration whose pattern is the last one's reuses it
+    // (damping adds to the diagonal, which the pattern has already).
     let mut symbolic: Option<(Vec<usize>, Vec<usize>, SymbolicLlt<usize>)> = None;
     for _ in 0..iterations {
-        // The lower triangle of H (duplicates are summed) and b.
-        let mut triplets: Vec<Triplet<usize, usize, f64>> = Vec::with_capacity(edges.len() * 27 + 6 * n);
-        let mut b = vec![0.0; 3 * n];
-        let mut total = 0.0;
-        for e in edges {
-            let (err, ja, jb) = linearize(poses[e.from], poses[e.to], e.measurement);
-            let info = &e.information;
-            let chi2: f64 = (0..3).map(|m| (0..3).map(|k| err[m] * info[(m, k)] * err[k]).sum::<f64>()).sum();
-            let w = if e.robust { 1.0 / (1.0 + chi2 / (cauchy * cauchy)) } else { 1.0 };
-            total += if e.robust { cauchy * cauchy * (1.0 + chi2 / (cauchy * cauchy)).ln() } else { chi2 };
-            let blocks = [(e.from, &ja), (e.to, &jb)];
-            for (pi, ji) in blocks {
-                for (pk, jk) in blocks {
-                    for r in 0..3 {
-                        for col in 0..3 {
-                            let (row, column) = (3 * pi + r, 3 * pk + col);
-                            if row < column {
-                                continue;
-                            }
-                            let v: f64 = (0..3)
-                                .map(|m| (0..3).map(|q| ji[m][r] * info[(m, q)] * jk[q][col]).sum::<f64>())
-                                .sum::<f64>()
-                                * w;
-                            if v != 0.0 {
-                                triplets.push(Triplet::new(row, column, v));
-                            }
-                        }
-                    }
+        let NormalEquations { triplets, b, diagonal, total } = normal_equations(poses, edges, cauchy);
+        let mut solve = |damping: f64| -> Option<Vec<f64>> {
+            let damped;
+            let triplets = if damping > 0.0 {
+                damped = triplets
+                    .iter()
+                    .copied()
+                    .chain(diagonal.iter().enumerate().map(|(k, d)| Triplet::new(k, k, damping * d)))
+                    .collect::<Vec<_>>();
+                &damped
+            } else {
+                &triplets
+            };
+            let h = SparseColMat::<usize, f64>::try_new_from_triplets(3 * n, 3 * n, triplets).ok()?;
+            let pattern = h.symbolic();
+            let analysed = match &symbolic {
+                Some((c, r, s)) if c == pattern.col_ptr() && r == pattern.row_idx() => s.clone(),
+                _ => {
+                    let s = SymbolicLlt::try_new(pattern, Side::Lower).ok()?;
+                    symbolic = Some((pattern.col_ptr().to_vec(), pattern.row_idx().to_vec(), s.clone()));
+                    s
                 }
-                for r in 0..3 {
-                    let v: f64 = (0..3)
-                        .map(|m| (0..3).map(|q| ji[m][r] * info[(m, q)] * err[q]).sum::<f64>())
-                        .sum::<f64>()
-                        * w;
-                    b[3 * pi + r] += v;
-                }
-            }
-        }
-        // Hold pose 0 where it is; a tiny damping keeps the system well posed.
-        for k in 0..3 {
-            triplets.push(Triplet::new(k, k, 1e9));
-        }
-        for k in 0..3 * n {
-            triplets.push(Triplet::new(k, k, 1e-6));
-        }
-        let Ok(h) = SparseColMat::<usize, f64>::try_new_from_triplets(3 * n, 3 * n, &triplets) else { break };
-        let pattern = h.symbolic();
-        let analysed = match &symbolic {
-            Some((c, r, s)) if c == pattern.col_ptr() && r == pattern.row_idx() => s.clone(),
-            _ => {
-                let Ok(s) = SymbolicLlt::try_new(pattern, Side::Lower) else { break };
-                symbolic = Some((pattern.col_ptr().to_vec(), pattern.row_idx().to_vec(), s.clone()));
-                s
-            }
+            };
+            let llt = Llt::try_new_with_symbolic(analysed, h.as_ref(), Side::Lower).ok()?;
+            let mut dx = Mat::<f64>::from_fn(3 * n, 1, |i, _| -b[i]);
+            llt.solve_in_place_with_conj(Conj::No, dx.as_mut());
+            Some((0..3 * n).map(|i| dx[(i, 0)]).collect())
         };
-        let Ok(llt) = Llt::try_new_with_symbolic(analysed, h.as_ref(), Side::Lower) else { break };
-        let mut dx = Mat::<f64>::from_fn(3 * n, 1, |i, _| -b[i]);
-        llt.solve_in_place_with_conj(Conj::No, dx.as_mut());
-        let dx: Vec<f64> = (0..3 * n).map(|i| dx[(i, 0)]).collect();
-        for (i, p) in poses.iter_mut().enumerate() {
-            *p = Pose2::new(p.x + dx[3 * i], p.y + dx[3 * i + 1], normalize_angle(p.theta + dx[3 * i + 2]));
+        let stepped = |dx: &[f64]| -> Vec<Pose2> {
+            poses
+                .iter()
+                .enumerate()
+                .map(|(i, p)| {
+                    Pose2::new(p.x + dx[3 * i], p.y + dx[3 * i + 1], normalize_angle(p.theta + dx[3 * i + 2]))
+                })
+                .collect()
+        };
+        // The step, damped until it lowers the error (or no step that does is left).
+        let mut taken = None;
+        while damping <= MAX_DAMPING {
+            let Some(dx) = solve(damping) else { break };
+            let next = stepped(&dx);
+            // (A rise within rounding is no overshoot: near the minimum the step is tiny.)
+            if cost(&next, edges, cauchy) <= total + 1e-9 * total.max(1.0) {
+                taken = Some((dx, next));
+                break;
+            }
+            damping = if damping == 0.0 { MIN_DAMPING } else { damping * 10.0 };
         }
+        let Some((dx, next)) = taken else {
+            last = total;
+            break;
+        };
+        poses.copy_from_slice(&next);
+        damping = if damping > MIN_DAMPING { damping / 10.0 } else { 0.0 };
         let step = dx.iter().map(|v| v * v).sum::<f64>().sqrt();
         let done = step < 1e-6 || (last - total).abs() < 1e-9 * last.max(1.0);
         last = total;
@@ -151,6 +236,11 @@ pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: 
     }
     last
 }
+
+/// The first damping tried when the Gauss–Newton step does not lower the error.
+const MIN_DAMPING: f64 = 1e-4;
+/// The damping past which no step is tried: the graph is where it settles.
+const MAX_DAMPING: f64 = 1e8;
 
 #[cfg(test)]
 mod tests {
@@ -235,5 +325,48 @@ mod tests {
         let err = |p: Pose2, t: Pose2| (p.x - t.x).hypot(p.y - t.y);
         assert!(err(poses[3], truth[3]) < err(before, truth[3]), "{:?}", poses[3]);
         assert!(err(poses[2], truth[2]) < 0.5, "the false closure dragged pose 2: {:?}", poses[2]);
+    }
+
+    /// A graph in the text form of `fixtures/graphs/` (a line a pose, `P x y θ`, then a line an
+    /// edge, `E from to x y θ`, the information's upper triangle row by row, `robust` 0 or 1).
+    fn parse_graph(text: &str) -> (Vec<Pose2>, Vec<Edge>) {
+        let (mut poses, mut edges) = (Vec::new(), Vec::new());
+        for line in text.lines() {
+            let mut words = line.split_whitespace();
+            let kind = words.next();
+            let v: Vec<f64> = words.map(|w| w.parse().unwrap()).collect();
+            match kind {
+                Some("P") => poses.push(Pose2::new(v[0], v[1], v[2])),
+                Some("E") => {
+                    let information = Matrix3::new(v[5], v[6], v[7], v[6], v[8], v[9], v[7], v[9], v[10]);
+                    let measurement = Pose2::new(v[2], v[3], v[4]);
+                    let (from, to, robust) = (v[0] as usize, v[1] as usize, v[11] != 0.0);
+                    edges.push(Edge { from, to, measurement, information, robust });
+                }
+                _ => panic!("bad line {line:?}"),
+            }
+        }
+        (poses, edges)
+    }
+
+    /// ring-420m (seed 2, a scan every 6 s) at the end of its first lap, when two closures
+    /// one corridor over are confirmed: they ask for the lap's end 2.4 m across the corridor,
+    /// against a robust closure of the scan before that holds it where it is, on a chain of
+    /// matches that pins each step along its corridor hardly at all. Undamped, the
+    /// Gauss–Newton steps grew from 14 m to 700 m and the error rose tenfold.
+    #[test]
+    fn a_confirmed_closure_across_a_corridor_lowers_the_error_and_tears_nothing() {
+        let (mut poses, edges) =
+            parse_graph(include_str!("../../../fixtures/graphs/ring-420m-lap-confirmed.txt"));
+        let before = cost(&poses, &edges, 3.0);
+        optimize(&mut poses, &edges, 10, 3.0);
+        let after = cost(&poses, &edges, 3.0);
+        assert!(after < before / 3.0, "{before} -> {after}");
+        // Every step of the chain as long as its match says, to a metre.
+        for e in edges.iter().filter(|e| e.to == e.from + 1) {
+            let step = poses[e.from].between(&poses[e.to]);
+            let (got, asked) = (step.x.hypot(step.y), e.measurement.x.hypot(e.measurement.y));
+            assert!((got - asked).abs() < 1.0, "step {} -> {}: {got} m, its match {asked} m", e.from, e.to);
+        }
     }
 }
