@@ -72,7 +72,7 @@ impl Mapper {
         // loop back).
         let uncertainty = self.adjacency.between(j, k);
         let window = self.loop_window(uncertainty, o.loop_window);
-        let Closure { pose, information, across } =
+        let Closure { pose, information, coverage, across } =
             match self.search_map(k, &map, &seen, window, Search::Online) {
                 Ok(found) => found,
                 Err(why) => {
@@ -97,15 +97,32 @@ impl Mapper {
                     }
                 }
             };
-        if let Some(Across { axis, fit, .. }) = across.filter(|a| a.coverage <= LOOK_ALIKE_COVERAGE) {
-            // One corridor over, the scan fits the map better: this closure is its look-alike,
-            // and the graph metres off. Held for a second to confirm it, as a wide closure.
-            let reach = self.loop_window(uncertainty, o.loop_window_wide).linear;
+        // A closure from little of the scan, where the graph is unsure by more than the window:
+        // is it a look-alike of a fit farther away?
+        let reach = self.loop_window(uncertainty, o.loop_window_wide).linear;
+        if coverage <= LOOK_ALIKE_COVERAGE && reach > window.linear {
             let points = &self.nodes[k].points;
-            if let Some(t) = across_look_alike(points, &map, &seen, fit, axis, window.linear, reach, &o) {
-                let pose = Pose2::new(pose.x - t * axis.sin(), pose.y + t * axis.cos(), pose.theta);
-                self.hold_for_confirmation(j, k, pose, information);
-                return;
+            match across {
+                Some(Across { axis, fit }) => {
+                    // One corridor over, the scan fits the map better: this closure is its
+                    // look-alike, and the graph metres off. Held for a second to confirm it, as
+                    // a wide closure.
+                    if let Some(t) =
+                        across_look_alike(points, &map, &seen, fit, axis, window.linear, reach, &o)
+                    {
+                        let pose = Pose2::new(pose.x - t * axis.sin(), pose.y + t * axis.cos(), pose.theta);
+                        self.hold_for_confirmation(j, k, pose, information);
+                        return;
+                    }
+                }
+                None => {
+                    // Metres away the scan fits the map better, in some direction: not a closure
+                    // (where, that search at the closure's heading cannot say).
+                    if far_look_alike(points, &map, &seen, pose, window.linear, reach, &o) {
+                        self.stats.loops_rejected += 1;
+                        return;
+                    }
+                }
             }
         }
         self.stats.loops_accepted += 1;
@@ -252,12 +269,14 @@ pub(super) enum Search {
     Final,
 }
 
-/// A closure's match: scan `k`'s pose, the edge's information in its frame, and, when it
-/// pins the scan only across a corridor (no information along it), how.
+/// A closure's match: scan `k`'s pose, the edge's information in its frame, the share of the
+/// scan on the map's known space where it fits, and, when it pins the scan only across a
+/// corridor (no information along it), how.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) struct Closure {
     pub pose: Pose2,
     pub information: nalgebra::Matrix3<f64>,
+    pub coverage: f64,
     pub across: Option<Across>,
 }
 
@@ -269,8 +288,6 @@ pub(super) struct Across {
     /// Where the scan fits the map (the closure's pose is moved along the corridor to where
     /// the graph has the scan).
     pub fit: Pose2,
-    /// The share of the scan on the map's known space at `fit`.
-    pub coverage: f64,
 }
 
 /// Why a loop closure's match was rejected.
@@ -376,10 +393,11 @@ pub(super) fn closure_search(
     if m.score < o.loop_score || outside {
         return Err(Rejection::NotFound);
     }
+    let coverage = coverage(field, points, fit);
     if across_only {
         let information = across_information(found.spread.axis, half_cell, m.pose.theta);
-        let across = Across { axis: found.spread.axis, fit, coverage: coverage(field, points, fit) };
-        return Ok(Closure { pose: m.pose, information, across: Some(across) });
+        let across = Across { axis: found.spread.axis, fit };
+        return Ok(Closure { pose: m.pose, information, coverage, across: Some(across) });
     }
     if found.spread.largest > max_spread {
         return Err(Rejection::Ambiguous);
@@ -389,7 +407,7 @@ pub(super) fn closure_search(
         return Err(Rejection::Ambiguous);
     }
     let information = closure_information(&h, found.spread.largest, m.pose.theta);
-    Ok(Closure { pose: m.pose, information, across: None })
+    Ok(Closure { pose: m.pose, information, coverage, across: None })
 }
 
 /// Whether `points` (robot frame), matched at `fit` across a corridor along `axis` (world,
@@ -411,31 +429,79 @@ fn across_look_alike(
     reach: f64,
     o: &MapperOptions,
 ) -> Option<f64> {
+    let (nx, ny) = (-axis.sin(), axis.cos());
+    let steps = (reach / o.resolution).ceil() as i64;
+    let offsets = (-steps..=steps)
+        .map(|i| i as f64 * o.resolution)
+        .filter(|t| t.abs() > window)
+        .map(|t| (t, [t * nx, t * ny]));
+    better_fit(points, map, seen, fit, reach, window, offsets, o)
+}
+
+/// Whether `points` (robot frame), matched at `fit` with a map (`map`, `seen`) in a window
+/// `window` metres wide, fit the map better farther away, in any direction within `reach`
+/// (a grid of two cells): all their values together [`LOOK_ALIKE_MARGIN`] times as much as at
+/// `fit`, at `fit`'s heading. A lap come back 2.4 m up the corridor from its corner (ring-420m
+/// with a scan every 2 s): the scan's far wall on the map's near one, the corridor it turns
+/// into on the one the map knows beside it, a third of it on known space; the truth, outside
+/// the window, scores 2.8 times as much.
+fn far_look_alike(
+    points: &[[f64; 2]],
+    map: &[[f64; 2]],
+    seen: &[Segment],
+    fit: Pose2,
+    window: f64,
+    reach: f64,
+    o: &MapperOptions,
+) -> bool {
+    let step = 2.0 * o.resolution;
+    let steps = (reach / step).ceil() as i64;
+    let offsets = (-steps..=steps)
+        .flat_map(|i| (-steps..=steps).map(move |j| [i as f64 * step, j as f64 * step]))
+        .filter(|d| d[0].abs().max(d[1].abs()) > window)
+        .map(|d| (d, d));
+    better_fit(points, map, seen, fit, reach, window, offsets, o).is_some()
+}
+
+/// Of `offsets` (each a key and its shift of `fit` in the world, metres), the key of the one
+/// where `points` (robot frame) score, all their values together, [`LOOK_ALIKE_MARGIN`] times
+/// as much as at `fit` against the map (`map`, `seen`), the best of those; none if `reach`
+/// (how far the shifts go) is no wider than the `window` searched.
+#[allow(clippy::too_many_arguments)]
+fn better_fit<K>(
+    points: &[[f64; 2]],
+    map: &[[f64; 2]],
+    seen: &[Segment],
+    fit: Pose2,
+    reach: f64,
+    window: f64,
+    offsets: impl Iterator<Item = (K, [f64; 2])>,
+    o: &MapperOptions,
+) -> Option<K> {
     if reach <= window {
         return None;
     }
     let field = closure_field(map, seen, points, fit, Window { linear: reach, angular: 0.0 }, o);
-    let (nx, ny) = (-axis.sin(), axis.cos());
-    let at = |t: f64| total_score(&field, points, Pose2::new(fit.x + t * nx, fit.y + t * ny, fit.theta));
-    let here = at(0.0);
-    let steps = (reach / o.resolution).ceil() as i64;
-    (-steps..=steps)
-        .map(|i| i as f64 * o.resolution)
-        .filter(|t| t.abs() > window)
-        .map(|t| (t, at(t)))
-        .filter(|&(_, v)| v > here * LOOK_ALIKE_MARGIN)
+    let at = |d: [f64; 2]| total_score(&field, points, Pose2::new(fit.x + d[0], fit.y + d[1], fit.theta));
+    let here = at([0.0, 0.0]);
+    offsets
+        .map(|(key, d)| (key, at(d)))
+        .filter(|(_, v)| *v > here * LOOK_ALIKE_MARGIN)
         .max_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|(t, _)| t)
+        .map(|(key, _)| key)
 }
 
-/// How much better a fit one corridor over must score for a closure across the corridor to
-/// be its look-alike ([`across_look_alike`]): the truth scores about twice the look-alike.
+/// How much better a fit farther away must score for a closure to be its look-alike
+/// ([`better_fit`]): the truth scores about twice the look-alike one corridor over. The 30
+/// closures a fit elsewhere scored 1.6–3.0 times as much on 54 sparse simulated runs were all
+/// 0.9–6.2 m from the truth (seen from their old scan); where the closures were right (dense
+/// ring-420m, intel-drift), elsewhere scored at most 1.2 times as much.
 const LOOK_ALIKE_MARGIN: f64 = 1.6;
 
-/// The most of a scan on the map's known space for its closure across a corridor to be asked
-/// whether it is a look-alike one corridor over, which lays about half the scan on space the
-/// map never saw (those of the simulated logs, 39–54 %). Asking costs a field as wide as the
-/// graph's uncertainty.
+/// The most of a scan on the map's known space for its closure to be asked whether it is a
+/// look-alike of a fit farther away: one corridor over lays about half the scan on space the
+/// map never saw (those of the simulated logs, 39–54 %), one at a corner a third to a half.
+/// Asking costs a field as wide as the graph's uncertainty.
 const LOOK_ALIKE_COVERAGE: f64 = 0.6;
 
 /// A closure across a corridor whose axis lies at `axis` (world frame): `sigma` metres across
@@ -663,6 +729,27 @@ mod tests {
         let a = closure(Pose2::new(truth.x + 0.5, truth.y + 0.4, truth.theta)).across.expect("across");
         assert!((a.fit.y - truth.y).abs() < 0.05, "{a:?}");
         assert_eq!(across_look_alike(&scan, &walls, &seen, a.fit, a.axis, window.linear, 3.0, &o), None);
+    }
+
+    #[test]
+    fn a_closure_that_fits_better_metres_away_is_a_look_alike() {
+        let truth = Pose2::new(0.31, 0.137, 0.0);
+        let walls = corridor_walls();
+        let scan =
+            view_from(truth, walls.iter().step_by(3).filter(|w| (w[0] - truth.x).abs() < 5.0).copied());
+        let seen: Vec<Segment> = walls.iter().map(|w| ([truth.x, truth.y], *w)).collect();
+        let o = MapperOptions::default();
+        let window = o.loop_window.linear;
+        let at = |dx: f64, dy: f64| Pose2::new(truth.x + dx, truth.y + dy, truth.theta);
+        let look_alike =
+            |fit: Pose2, reach: f64| far_look_alike(&scan, &walls, &seen, fit, window, reach, &o);
+        // The scan's lower wall on the map's upper one: half the scan fits, the truth 2 m away
+        // twice as well.
+        assert!(look_alike(at(0.0, 2.0), 3.0));
+        assert!(!look_alike(at(0.0, 2.0), window), "not past a reach no wider than the window");
+        // At the truth, or slid along the corridor (where it fits as well), it is no look-alike.
+        assert!(!look_alike(at(0.0, 0.0), 3.0));
+        assert!(!look_alike(at(1.5, 0.0), 3.0));
     }
 
     #[test]
