@@ -700,14 +700,19 @@ mod tests {
         assert!(returned(1.6, 0.3).0.is_none());
     }
 
+    /// The corridor's walls, a scan of both walls within 5 m of `at` (the pairs alternate:
+    /// every third point takes from both), and the rays that saw the walls from `at`.
+    fn both_walls_seen_from(at: Pose2) -> (Vec<[f64; 2]>, Vec<[f64; 2]>, Vec<Segment>) {
+        let walls = corridor_walls();
+        let scan = view_from(at, walls.iter().step_by(3).filter(|w| (w[0] - at.x).abs() < 5.0).copied());
+        let seen = walls.iter().map(|w| ([at.x, at.y], *w)).collect();
+        (walls, scan, seen)
+    }
+
     #[test]
     fn a_closure_one_corridor_over_is_taken_for_its_look_alike() {
         let truth = Pose2::new(0.31, 0.137, 0.0);
-        let walls = corridor_walls();
-        // Both walls within 5 m (the pairs alternate: every third point takes from both).
-        let scan =
-            view_from(truth, walls.iter().step_by(3).filter(|w| (w[0] - truth.x).abs() < 5.0).copied());
-        let seen: Vec<Segment> = walls.iter().map(|w| ([truth.x, truth.y], *w)).collect();
+        let (walls, scan, seen) = both_walls_seen_from(truth);
         let o = MapperOptions::default();
         let window = o.loop_window;
         let closure = |guess: Pose2| {
@@ -734,10 +739,7 @@ mod tests {
     #[test]
     fn a_closure_that_fits_better_metres_away_is_a_look_alike() {
         let truth = Pose2::new(0.31, 0.137, 0.0);
-        let walls = corridor_walls();
-        let scan =
-            view_from(truth, walls.iter().step_by(3).filter(|w| (w[0] - truth.x).abs() < 5.0).copied());
-        let seen: Vec<Segment> = walls.iter().map(|w| ([truth.x, truth.y], *w)).collect();
+        let (walls, scan, seen) = both_walls_seen_from(truth);
         let o = MapperOptions::default();
         let window = o.loop_window.linear;
         let at = |dx: f64, dy: f64| Pose2::new(truth.x + dx, truth.y + dy, truth.theta);
