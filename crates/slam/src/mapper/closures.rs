@@ -442,9 +442,9 @@ fn across_look_alike(
 /// `window` metres wide, fit the map better farther away, in any direction within `reach`
 /// (a grid of two cells): all their values together [`LOOK_ALIKE_MARGIN`] times as much as at
 /// `fit`, at `fit`'s heading. A lap come back 2.4 m up the corridor from its corner (ring-420m
-/// with a scan every 2 s): the scan's far wall on the map's near one, the corridor it turns
-/// into on the one the map knows beside it, a third of it on known space; the truth, outside
-/// the window, scores 2.8 times as much.
+/// with a scan every 2 s): its closure at the corner, 1.05 m from the graph's pose and 2.4 m
+/// from the truth, lay a third on known space; 2.7 m from it the scan scored 2.8 times as
+/// much.
 fn far_look_alike(
     points: &[[f64; 2]],
     map: &[[f64; 2]],
