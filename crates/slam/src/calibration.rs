@@ -10,6 +10,9 @@
 //! value until the segments outweigh it. Every estimate is a ratio of sums, not a regression
 //! on the odometry: the odometry's own noise would pull a regression's slope towards zero
 //! (errors in the variables), and turns from a noisy odometry would look smaller than they are.
+//! The distance scale's sums leave out the segments that disagree with the rest by far more
+//! than odometry errs (three robust standard deviations, and 15 cm at least): a wrong match
+//! taken for a measurement.
 
 use rfidbot_msgs::Pose2;
 
@@ -52,7 +55,10 @@ struct Segment {
 #[derive(Clone, Debug, PartialEq)]
 pub struct OdometryCalibration {
     prior: Prior,
-    /// Σ measured distance and Σ odometry distance along it over the translation segments.
+    /// Each translation segment's odometry distance (along the measured motion) and measured
+    /// distance.
+    distances: Vec<(f64, f64)>,
+    /// Σ measured distance and Σ odometry distance over those that agree ([`agreeing`]).
     measured_metres: f64,
     odom_metres: f64,
     /// Over the turning segments: Σ odometry turn and Σ measured turn, both the way the
@@ -78,6 +84,7 @@ impl OdometryCalibration {
     pub fn new(prior: Prior) -> OdometryCalibration {
         OdometryCalibration {
             prior,
+            distances: Vec::new(),
             measured_metres: 0.0,
             odom_metres: 0.0,
             turned: 0.0,
@@ -90,7 +97,7 @@ impl OdometryCalibration {
         }
     }
 
-    /// Distance the distance scale was learnt from, metres.
+    /// Distance the distance scale was learnt from (the segments that agree), metres.
     pub fn metres_learnt(&self) -> f64 {
         self.measured_metres
     }
@@ -147,8 +154,8 @@ impl OdometryCalibration {
         if distance_pinned {
             add(&mut self.translation);
             if self.translation.measured_metres >= SEGMENT_METRES {
-                self.measured_metres += self.translation.measured_metres;
-                self.odom_metres += self.translation.odom_metres;
+                self.distances.push((self.translation.odom_metres, self.translation.measured_metres));
+                (self.measured_metres, self.odom_metres) = agreeing(&self.distances);
                 self.translation = Segment::default();
             }
         } else {
@@ -174,6 +181,42 @@ impl OdometryCalibration {
             self.rotation = Segment::default();
         }
     }
+}
+
+/// The least robust standard deviation of a segment's odometry distance about the median
+/// scale that [`agreeing`] allows, metres: its band is at least three times this.
+const LEAST_SPREAD: f64 = 0.05;
+
+/// Σ measured and Σ odometry distance over the `segments` (odometry, measured distance) that
+/// agree with the rest: whose odometry lies within three robust standard deviations (1.4826 ×
+/// the median absolute deviation, at least [`LEAST_SPREAD`]) of their measured distance at the
+/// median scale (weighed by measured distance). A wrong match the scans seemed to pin (with a
+/// scan every 6 s, one slid 1.1 m along a corridor in 2.1 m driven) would otherwise move the
+/// scale by several per cent, and every distance the odometry predicts after it.
+fn agreeing(segments: &[(f64, f64)]) -> (f64, f64) {
+    let median = weighted_median(segments.iter().map(|&(o, m)| (o / m, m)).collect());
+    let residual = |&(o, m): &(f64, f64)| o - median * m;
+    let deviation = weighted_median(segments.iter().map(|s| (residual(s).abs(), 1.0)).collect());
+    let band = 3.0 * (1.4826 * deviation).max(LEAST_SPREAD);
+    segments
+        .iter()
+        .filter(|s| residual(s).abs() <= band)
+        .fold((0.0, 0.0), |(measured, odom), &(o, m)| (measured + m, odom + o))
+}
+
+/// The weighted median of `values` (value, weight): the least value whose weight and that of
+/// all smaller ones reach half the total.
+fn weighted_median(mut values: Vec<(f64, f64)>) -> f64 {
+    values.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    let half = values.iter().map(|v| v.1).sum::<f64>() / 2.0;
+    let mut sum = 0.0;
+    for &(v, w) in &values {
+        sum += w;
+        if sum >= half {
+            return v;
+        }
+    }
+    values.last().map_or(0.0, |v| v.0)
 }
 
 #[cfg(test)]
@@ -203,6 +246,35 @@ mod tests {
         // And corrects with them: a metre of odometry is 0.971 m and bends back its drift.
         let d = c.correct(&Pose2::new(1.03, 0.0, -0.01 / 0.98));
         assert!((d.x - 1.0).abs() < 0.003 && d.theta.abs() < 0.003, "{d:?}");
+    }
+
+    #[test]
+    fn a_few_wrong_matches_do_not_pull_the_scale() {
+        // A scan every few seconds, 2 m driven between two, wheels 1 % large: the scans
+        // measure 2 m where the odometry says 2.02 m, give or take 2 cm.
+        let mut c = OdometryCalibration::default();
+        let (mut measured, mut odom) = (0.0, 0.0);
+        let mut seed = 11u64;
+        for i in 0..60 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let noise = ((seed >> 33) as f64 / (1u64 << 31) as f64 - 0.5) * 0.04;
+            // Every tenth, a match slid back along a corridor: 1.1 m short of the truth.
+            let truth = if i % 10 == 9 { 0.9 } else { 2.0 };
+            let o = 2.02 + noise;
+            c.observe(&Pose2::new(o, 0.0, 0.0), &Pose2::new(truth, 0.0, 0.0), true, false);
+            (measured, odom) = (measured + truth, odom + o);
+        }
+        // All of them summed, the scale would be 7 % short; the six are left out.
+        assert!((measured + 5.0) / (odom + 5.0) < 0.95);
+        assert!((c.scale() - 1.0 / 1.01).abs() < 0.002, "{}", c.scale());
+        assert!((c.metres_learnt() - 108.0).abs() < 1e-9, "{}", c.metres_learnt());
+        // Nor does a run of good ones drop, however tightly they agree: within 15 cm.
+        let mut tight = OdometryCalibration::default();
+        for i in 0..20 {
+            let o = if i % 2 == 0 { 2.02 } else { 2.12 };
+            tight.observe(&Pose2::new(o, 0.0, 0.0), &Pose2::new(2.0, 0.0, 0.0), true, false);
+        }
+        assert!((tight.metres_learnt() - 40.0).abs() < 1e-9, "{}", tight.metres_learnt());
     }
 
     #[test]
