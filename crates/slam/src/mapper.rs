@@ -26,7 +26,8 @@ mod recovery;
 mod test_rooms;
 
 use recovery::{
-    RECOVERY_MARGIN, before_prefers_prediction, beyond_odometry, overlaps_at_prediction, recover,
+    RECOVERY_MARGIN, before_prefers_prediction, beyond_odometry, fits_shared_better, overlaps_at_prediction,
+    recover,
 };
 
 /// Options, with defaults that suit 2-D laser logs of buildings.
@@ -760,6 +761,17 @@ impl Mapper {
                         None => (m, guess, false),
                     };
                     let mut refined = refine(field, &points, m.pose, anchor, h_prior / 10.0, 15);
+                    // Refined from the prediction instead, does the scan fit the part of it
+                    // the map knows at both poses much better? Then the search's match bought
+                    // its score with more of the scan on known space: a look-alike's.
+                    if !recovered && apart(guess, refined.pose) {
+                        let from_prediction = refine(field, &points, guess, guess, h_prior / 10.0, 15);
+                        if apart(from_prediction.pose, refined.pose)
+                            && fits_shared_better(field, &points, from_prediction.pose, refined.pose)
+                        {
+                            refined = from_prediction;
+                        }
+                    }
                     // What the search could tell, for the calibration (below).
                     refined.spread = m.spread;
                     (refined, recovered)
@@ -882,6 +894,12 @@ impl Mapper {
         }
         (before, after)
     }
+}
+
+/// Whether two poses of a scan differ by more than its refinement settles to (5 cm, 0.01 rad).
+fn apart(a: Pose2, b: Pose2) -> bool {
+    let d = a.between(&b);
+    d.x.hypot(d.y) > 0.05 || d.theta.abs() > 0.01
 }
 
 /// A scan match's information at `pose`: its Hessian on `field`, in the units of the graph's

@@ -48,6 +48,45 @@ pub(super) fn overlaps_at_prediction(
     coverage(field, points, guess) >= RECOVERY_OVERLAP * coverage(field, points, pose)
 }
 
+/// How much better (in mean field value, 0–1) the refinement from the prediction must fit
+/// the points that both it and the search's match put on known space, for
+/// [`fits_shared_better`] to prefer it. Where both are right the two fits differ by a few
+/// hundredths at most (0.05 or less in 3 000 such pairs on the 54 sparse runs).
+const SHARED_MARGIN: f64 = 0.1;
+
+/// The fewest points on known space at both poses for [`fits_shared_better`] to compare them.
+const SHARED_POINTS: usize = 10;
+
+/// Whether `points` at `prediction` (the scan refined from the odometry's prediction) fit
+/// the field better than at `found` (the search's match, refined) by more than
+/// [`SHARED_MARGIN`], on the points known at both. The search's score counts how much of the
+/// scan lies on known space as well as how well it fits there, so a pose that turns a scan
+/// of mostly new space onto the map's look-alike (at a corner, with a scan every few
+/// seconds: the new corridor's walls onto the corridor behind) may outscore the truth while
+/// it moves the part of the scan the map does know off its walls: the shared points tell.
+pub(super) fn fits_shared_better(
+    field: &LikelihoodField,
+    points: &[[f64; 2]],
+    prediction: Pose2,
+    found: Pose2,
+) -> bool {
+    let at = |pose: Pose2| {
+        let (s, c) = pose.theta.sin_cos();
+        move |p: &[f64; 2]| field.nearest(pose.x + c * p[0] - s * p[1], pose.y + s * p[0] + c * p[1])
+    };
+    let (at_prediction, at_found) = (at(prediction), at(found));
+    let (mut sum_prediction, mut sum_found, mut shared) = (0.0, 0.0, 0usize);
+    for p in points {
+        let (a, b) = (at_prediction(p), at_found(p));
+        if a >= 0.0 && b >= 0.0 {
+            sum_prediction += f64::from(a);
+            sum_found += f64::from(b);
+            shared += 1;
+        }
+    }
+    shared >= SHARED_POINTS && (sum_prediction - sum_found) / shared as f64 > SHARED_MARGIN
+}
+
 /// The odometry's gate: χ² of three degrees of freedom at 99.9 %.
 const ODOMETRY_GATE: f64 = 16.27;
 
@@ -168,9 +207,33 @@ fn heading_slip(error: f64) -> f64 {
 mod tests {
     use super::*;
     use crate::likelihood::Segment;
-    use crate::mapper::test_rooms::{room_fields, room_seen_from};
+    use crate::mapper::test_rooms::{fields_seen_from, room_fields, room_seen_from, view_from};
     use crate::mapper::{Node, odometry_information};
     use rfidbot_msgs::{LaserScan, Time};
+
+    #[test]
+    fn a_match_that_moves_the_known_part_of_a_scan_off_its_walls_loses_to_the_prediction() {
+        // The room seen from its middle. The scan sees its west wall and, off the map, space
+        // the map has never seen (unknown wherever the scan is put: no say either way).
+        let at = Pose2::new(2.0, 2.0, 0.0);
+        let (walls, _) = room_seen_from(at);
+        let (field, _) = fields_seen_from(&walls, at, &MapperOptions::default());
+        let wall = walls.iter().filter(|w| w[0] == 0.0 && w[1] > 0.5 && w[1] < 4.0).copied();
+        let beyond = (0..60).map(|i| [1.0 + 0.05 * i as f64, -4.0]);
+        let scan = view_from(at, wall.chain(beyond));
+        // A match a quarter metre east has the wall's points in the middle of the room.
+        let east = Pose2::new(at.x + 0.25, at.y, at.theta);
+        assert!(fits_shared_better(&field, &scan, at, east));
+        assert!(!fits_shared_better(&field, &scan, east, at));
+        // Along the wall the two fit alike: no reason to prefer either.
+        let along = Pose2::new(at.x, at.y + 0.04, at.theta);
+        assert!(
+            !fits_shared_better(&field, &scan, at, along) && !fits_shared_better(&field, &scan, along, at)
+        );
+        // Nor is a handful of points on known space a test.
+        let few = view_from(at, walls.iter().filter(|w| w[0] == 0.0).take(SHARED_POINTS - 1).copied());
+        assert!(!fits_shared_better(&field, &few, at, east));
+    }
 
     #[test]
     fn a_heading_slip_moves_the_end_of_a_drive_as_the_arc_it_drove() {
