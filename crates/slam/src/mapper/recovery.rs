@@ -70,14 +70,9 @@ pub(super) fn fits_shared_better(
     prediction: Pose2,
     found: Pose2,
 ) -> bool {
-    let at = |pose: Pose2| {
-        let (s, c) = pose.theta.sin_cos();
-        move |p: &[f64; 2]| field.nearest(pose.x + c * p[0] - s * p[1], pose.y + s * p[0] + c * p[1])
-    };
-    let (at_prediction, at_found) = (at(prediction), at(found));
     let (mut sum_prediction, mut sum_found, mut shared) = (0.0, 0.0, 0usize);
-    for p in points {
-        let (a, b) = (at_prediction(p), at_found(p));
+    for (p, q) in in_world(points, prediction).into_iter().zip(in_world(points, found)) {
+        let (a, b) = (field.nearest(p[0], p[1]), field.nearest(q[0], q[1]));
         if a >= 0.0 && b >= 0.0 {
             sum_prediction += f64::from(a);
             sum_found += f64::from(b);
