@@ -102,6 +102,11 @@ impl OdometryCalibration {
         self.measured_metres
     }
 
+    /// Distance measured over the segments left out as disagreeing with the rest, metres.
+    pub fn metres_left_out(&self) -> f64 {
+        self.distances.iter().map(|d| d.1).sum::<f64>() - self.measured_metres
+    }
+
     /// Odometry turning the turn scale was learnt from, radians.
     pub fn radians_learnt(&self) -> f64 {
         self.turned
@@ -268,6 +273,7 @@ mod tests {
         assert!((measured + 5.0) / (odom + 5.0) < 0.95);
         assert!((c.scale() - 1.0 / 1.01).abs() < 0.002, "{}", c.scale());
         assert!((c.metres_learnt() - 108.0).abs() < 1e-9, "{}", c.metres_learnt());
+        assert!((c.metres_left_out() - 5.4).abs() < 1e-9, "{}", c.metres_left_out());
         // Nor does a run of good ones drop, however tightly they agree: within 15 cm.
         let mut tight = OdometryCalibration::default();
         for i in 0..20 {
@@ -275,6 +281,7 @@ mod tests {
             tight.observe(&Pose2::new(o, 0.0, 0.0), &Pose2::new(2.0, 0.0, 0.0), true, false);
         }
         assert!((tight.metres_learnt() - 40.0).abs() < 1e-9, "{}", tight.metres_learnt());
+        assert!(tight.metres_left_out().abs() < 1e-9);
     }
 
     #[test]

@@ -305,8 +305,14 @@ impl MapArgs {
         if mapper.options().calibrate_odometry {
             let c = mapper.calibration();
             let (turn, drift) = c.turn();
+            let left_out = c.metres_left_out();
+            let left_out = if left_out > 1e-9 {
+                format!("; {left_out:.1} m more left out as disagreeing with the rest")
+            } else {
+                String::new()
+            };
             println!(
-                "odometry as measured by the scans: distance ×{:.4}, turns ×{:.4}, {:+.2}°/m of drift ({:.0} m and {:.0}° of segments)",
+                "odometry as measured by the scans: distance ×{:.4}, turns ×{:.4}, {:+.2}°/m of drift ({:.0} m and {:.0}° of segments{left_out})",
                 c.scale(),
                 turn,
                 drift.to_degrees(),
