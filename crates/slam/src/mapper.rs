@@ -34,8 +34,9 @@ use recovery::{
 #[derive(Clone, Debug, PartialEq)]
 pub struct MapperOptions {
     /// Cell size of the likelihood fields scans are matched on, metres (and of the points a
-    /// scan keeps: one per cell). Not the written map's: [`crate::occupancy::render`] takes
-    /// its own, so a finer or coarser map does not change how the scans are matched.
+    /// scan keeps: one per cell, the mean of its endpoints there). Not the written map's:
+    /// [`crate::occupancy::render`] takes its own, so a finer or coarser map does not change
+    /// how the scans are matched.
     pub resolution: f64,
     /// The laser's pose on the robot.
     pub laser: Pose2,
@@ -290,7 +291,7 @@ pub struct Node {
     pub pose: Pose2,
     /// The odometry pose at the scan.
     pub odom: Pose2,
-    /// The scan's endpoints in the robot frame (thinned to one a cell).
+    /// The scan's endpoints in the robot frame (thinned to one a cell: the mean of those in it).
     pub points: Vec<[f64; 2]>,
     /// The laser scan itself (for the final map).
     pub scan: LaserScan,
@@ -405,12 +406,20 @@ impl Mapper {
         &self.options
     }
 
-    /// Endpoints of a scan's usable readings in the robot frame, thinned to one per cell.
+    /// Endpoints of a scan's usable readings in the robot frame, thinned to one per cell: the
+    /// mean of the endpoints that fall in it, cells in the order the beams first reach them.
+    ///
+    /// The mean, not the first endpoint in beam order: which of a wall's noisy readings reaches
+    /// a cell first depends on the direction of the sweep, so first-come points lean the walls
+    /// round one way, more with range, and each scan matches a little turned, a bias that adds
+    /// up along a corridor not aligned with the grid (the scans' order reversed, it turns the
+    /// other way).
     pub fn scan_points(&self, scan: &LaserScan) -> Vec<[f64; 2]> {
         let o = &self.options;
         let usable = self.usable(scan);
-        let mut seen = foldhash::HashSet::default();
-        let mut out = Vec::new();
+        let mut cells = foldhash::HashMap::default();
+        // Per cell: the sums of x and y, and the count.
+        let mut sums: Vec<(f64, f64, f64)> = Vec::new();
         for (i, &r) in scan.ranges.iter().enumerate() {
             if !usable[i] {
                 continue;
@@ -418,13 +427,15 @@ impl Mapper {
             let (r, angle) = (f64::from(r), scan.angle(i));
             let p = o.laser.compose(&Pose2::new(r * angle.cos(), r * angle.sin(), 0.0));
             let key = (floor_index(p.x / o.resolution), floor_index(p.y / o.resolution));
-            if seen.insert(key) {
-                out.push([p.x, p.y]);
-            }
+            let j = *cells.entry(key).or_insert_with(|| {
+                sums.push((0.0, 0.0, 0.0));
+                sums.len() - 1
+            });
+            let s = &mut sums[j];
+            *s = (s.0 + p.x, s.1 + p.y, s.2 + 1.0);
         }
-        // Every scan's points are kept to the end: not with room for more.
-        out.shrink_to_fit();
-        out
+        // Every scan's points are kept to the end: collected into a vector of their own size.
+        sums.iter().map(|&(x, y, n)| [x / n, y / n]).collect()
     }
 
     /// Which readings of `scan` are used: valid, beyond the robot, and clear of the range
@@ -1069,5 +1080,63 @@ mod tests {
         );
         assert!(translation_conditioning(&corridor) < 1e-9);
         assert_eq!(translation_conditioning(&Matrix3::zeros()), 0.0);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+        /// A scan's thinned points do not depend on the direction of its sweep: the scan
+        /// mirrored (its readings in the other order, so angle `a`'s reading at `−a`) thins
+        /// to the mirror image of its points. Keeping the first point in each cell kept the
+        /// readings the sweep reached first, and those lean a wall one way round.
+        #[test]
+        fn thinning_does_not_depend_on_the_direction_of_the_sweep(
+            alpha in -0.5f64..0.5,
+            half_width in 0.6f64..1.6,
+            offset in -0.4f64..0.4,
+            noise in proptest::collection::vec(-0.03f64..0.03, 682),
+        ) {
+            let laser = Pose2::new(0.13, 0.0, 0.0);
+            let mapper = Mapper::new(MapperOptions { laser, ..MapperOptions::default() });
+            let (n, reach) = (682, 2.09);
+            let increment = 2.0 * reach / (n - 1) as f64;
+            // A corridor along `alpha`, its walls `half_width` either side of a line `offset`
+            // off the laser; ranges with noise, no return past the URG's 5.6 m.
+            let normal = [-alpha.sin(), alpha.cos()];
+            let ranges: Vec<f32> = (0..n)
+                .map(|i| {
+                    let a = -reach + i as f64 * increment;
+                    let towards = normal[0] * a.cos() + normal[1] * a.sin();
+                    let across = normal[0] * laser.x + normal[1] * laser.y;
+                    let r = [offset + half_width, offset - half_width]
+                        .into_iter()
+                        .map(|c| (c - across) / towards)
+                        .filter(|&t| t > 0.0)
+                        .fold(f64::INFINITY, f64::min)
+                        + noise[i];
+                    if r < 5.6 { r as f32 } else { 0.0 }
+                })
+                .collect();
+            let scan = LaserScan {
+                angle_min: -reach,
+                angle_increment: increment,
+                range_min: 0.02,
+                range_max: 5.6,
+                ranges: ranges.clone(),
+                ..Default::default()
+            };
+            let mirrored = LaserScan { ranges: ranges.into_iter().rev().collect(), ..scan.clone() };
+            let sorted = |mut v: Vec<[f64; 2]>| {
+                v.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+                v
+            };
+            let points = sorted(mapper.scan_points(&scan));
+            let mirror = sorted(mapper.scan_points(&mirrored).into_iter().map(|[x, y]| [x, -y]).collect());
+            proptest::prop_assert!(points.len() > 100);
+            proptest::prop_assert_eq!(points.len(), mirror.len());
+            for (p, q) in points.iter().zip(&mirror) {
+                proptest::prop_assert!((p[0] - q[0]).abs() < 1e-9 && (p[1] - q[1]).abs() < 1e-9, "{p:?} {q:?}");
+            }
+        }
     }
 }
