@@ -11,7 +11,7 @@ use std::sync::Arc;
 use rfidbot_gridmap::floor_index;
 use rfidbot_msgs::{LaserScan, Pose2, Time};
 
-use crate::calibration::OdometryCalibration;
+use crate::calibration::{OdometryCalibration, SEGMENT_METRES};
 use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::{LikelihoodField, Segment};
 use crate::local_field::LocalField;
@@ -720,6 +720,8 @@ impl Mapper {
         let mut pose = guess;
         let mut info = diagonal(25.0, 25.0, 100.0); // odometry-only: a few decimetres, a few degrees
         let mut pinned = (false, false);
+        // The same for the calibration's turn, which asks less (below).
+        let mut turn_measured = false;
         let mut matched = false;
         if points.len() >= 10 && self.local_map() {
             let window = o.window.widened(&delta);
@@ -826,6 +828,23 @@ impl Mapper {
                     !recovered && dist > 1e-6 && told && u.dot(&(h_match * u)) >= 4.0 * nominal[(0, 0)],
                     !recovered && h_match[(2, 2)] >= 4.0 * nominal[(2, 2)],
                 );
+                // The calibration sums a segment's intervals, whose measured turns add up to
+                // the turn between its ends: what the scans must pin several times better
+                // than the odometry can is the turn over a segment, not each interval's. A
+                // scan 2 cm on is turned by the odometry more surely than most matches can
+                // tell, and asked that, only the matches the grid favoured passed (the
+                // Hessian is larger where the walls lie along its axes: on hall-ring 18 % of
+                // the intervals, turned 7° off them 1.5 %, and never a whole segment). Passed
+                // only on that lower bar, the interval's turn must also be one the odometry
+                // could have made over a segment (within three of its standard deviations):
+                // the bar is lowered for the match's noise, not for a turn the match alone
+                // claims.
+                let segment = odometry_information(&Pose2::new(SEGMENT_METRES, 0.0, 0.0));
+                let turned = self.nodes[k - 1].pose.between(&pose).theta - delta.theta;
+                turn_measured = pinned.1
+                    || (!recovered
+                        && h_match[(2, 2)] >= 4.0 * segment[(2, 2)]
+                        && turned.abs() <= 3.0 / segment[(2, 2)].sqrt());
             } else {
                 self.stats.weak_matches += 1;
             }
@@ -833,7 +852,7 @@ impl Mapper {
             self.stats.weak_matches += 1;
         }
         let measured = self.nodes[k - 1].pose.between(&pose);
-        self.calibration.observe(&delta, &measured, pinned.0, pinned.1);
+        self.calibration.observe(&delta, &measured, pinned.0, turn_measured);
         self.odometry_noise.observe(&predicted, &measured, &odometry_information(&delta), pinned.0, pinned.1);
         self.push_edge(Edge { from: k - 1, to: k, measurement: measured, information: info, robust: false });
         let travel = self.nodes[k - 1].travel + delta.x.hypot(delta.y) + 0.2 * delta.theta.abs();

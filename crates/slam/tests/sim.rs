@@ -224,6 +224,26 @@ fn short_intervals_are_matched_without_the_search() {
     assert!(q.rmse < 1.2 * s.rmse + 0.005, "{:.3} m against {:.3} m", q.rmse, s.rmse);
 }
 
+/// The odometry's drift (the simulator's wheels turn it 0.004 rad a metre) is learnt along
+/// the corridors whichever way they lie on the grid. Each interval of a 10 Hz log had to pin
+/// its turn four times better than the odometry does over 2 cm: only where the walls lay along
+/// the grid's axes did enough matches pass, and the same run turned 7° or 30° learnt no drift
+/// at all. Now the bar is the odometry's over a segment (for a turn it could have made there).
+/// Turned 30°, fewer matches pass even that (a match's Hessian is larger where the walls lie
+/// along the grid): after two laps a third of the drift is learnt (all of it over six), which
+/// is what the last bound holds.
+#[test]
+fn the_drift_is_learnt_whichever_way_the_building_lies_on_the_grid() {
+    let laps = laps_of_seed_test3(2);
+    for (degrees, within) in [(0.0, 0.0015), (7.0, 0.0015), (30.0, 0.003)] {
+        let turned = Pose2::new(0.0, 0.0, f64::to_radians(degrees));
+        let (mapper, _, _) = map_odometry(&laps, 1, false, |_, p| turned.compose(&p));
+        let (_, drift) = mapper.calibration().turn();
+        println!("odometry turned {degrees}°: drift learnt {drift:.5} rad/m");
+        assert!((drift + 0.004).abs() < within, "turned {degrees}°: {drift} rad/m");
+    }
+}
+
 /// Given perfect odometry, matching scans along corridors must keep the distance driven: a
 /// matcher drawn towards where its map is densest, ends, or is seen from farthest (a wall
 /// first seen at the laser's 5.6 m limit looks nearer than it is) shrinks or stretches every
