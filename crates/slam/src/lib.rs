@@ -5,8 +5,9 @@
 //! 1. Predict the pose from the previous one and the odometry of that very interval (no
 //!    extrapolation of the previous motion: scans may be seconds and a metre apart), the
 //!    odometry corrected by what [`calibration`] has learnt of its errors.
-//! 2. Match the scan against a likelihood field of the recent key scans (the local map; a
-//!    value the map cannot vouch for is unknown, see [`likelihood`]; key scans are inserted
+//! 2. Match the scan (thinned to the mean of its endpoints in each cell) against a likelihood
+//!    field of the recent key scans (the local map; a value the map cannot vouch for is
+//!    unknown, see [`likelihood`]; key scans are inserted
 //!    into it as they come, and it is rebuilt every few or when the graph moves): a correlative search
 //!    over a window, coarse then fine ([`matcher`]), then Gauss–Newton on the interpolated
 //!    field weighed against the odometry's information. A poor match is searched again over
