@@ -369,6 +369,16 @@ fn sim_writes_a_log_with_ground_truth_and_the_same_bytes_for_the_same_seed() {
     assert!((rate("/scan") - 10.0).abs() < 0.1, "{info}");
     assert!((rate("/odom") - 66.67).abs() < 0.1, "{info}");
     assert!(!dir.path().join("a.mcap.partial").exists());
+    // The odometry started turned: any number of degrees, negative too; not a number, refused.
+    let c = dir.path().join("c.mcap").display().to_string();
+    ok(&["sim", "seed-test1", "-o", &c, "--duration", "2", "--odometry-turn", "-7", "-q"]);
+    let bad = rfidbot(&["sim", "seed-test1", "-o", &b, "--duration", "2", "--odometry-turn", "nan", "-q"]);
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(
+        text(&bad.stderr).contains("--odometry-turn must be a number of degrees"),
+        "{}",
+        text(&bad.stderr)
+    );
 }
 
 #[test]

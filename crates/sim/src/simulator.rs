@@ -29,6 +29,11 @@ pub struct SimConfig {
     pub body: BodyConfig,
     /// Odometry drift.
     pub odometry: OdometryConfig,
+    /// The odometry's heading at the start, radians: 0 starts it along the robot, as a
+    /// Create's does. Turned, its frame is turned against the world's, and the world's walls
+    /// lie at that angle to a map's grid, as a real building's do whichever way the robot
+    /// started (the shipped worlds' corridors lie along their axes).
+    pub odometry_heading: f64,
     /// The laser.
     pub laser: LaserConfig,
     /// The RFID reader.
@@ -49,6 +54,7 @@ impl Default for SimConfig {
             step_s: 0.015,
             body: BodyConfig::default(),
             odometry: OdometryConfig::default(),
+            odometry_heading: 0.0,
             laser: LaserConfig::default(),
             rfid: RfidConfig::default(),
             battery_capacity_mah: 3000.0,
@@ -106,7 +112,7 @@ impl Simulator {
             tags: world.tags.clone(),
             tag_offsets,
             body: Body::new(config.body.clone(), world.start),
-            odom: Pose2::default(),
+            odom: Pose2::new(0.0, 0.0, config.odometry_heading),
             last_increment: Increment::default(),
             last_motion: Motion::default(),
             time: config.start_time,
@@ -129,7 +135,7 @@ impl Simulator {
         self.body.pose()
     }
 
-    /// The odometry pose (starts at the origin, drifts).
+    /// The odometry pose (starts at the origin, at [`SimConfig::odometry_heading`]; drifts).
     pub fn odometry(&self) -> Pose2 {
         self.odom
     }

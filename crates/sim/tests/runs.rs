@@ -8,8 +8,12 @@ use rfidbot_msgs::{Message, Pose2, Record, topics};
 use rfidbot_sim::{RunOptions, RunSummary, SimConfig, Simulator, World, run};
 
 fn hallway_run(world: &str, seed: u64, seconds: f64) -> (Vec<Record>, RunSummary) {
+    hallway_run_with(world, SimConfig { seed, ..SimConfig::default() }, seconds)
+}
+
+fn hallway_run_with(world: &str, config: SimConfig, seconds: f64) -> (Vec<Record>, RunSummary) {
     let world = World::load(world).unwrap();
-    let mut sim = Simulator::new(&world, SimConfig { seed, ..SimConfig::default() });
+    let mut sim = Simulator::new(&world, config);
     let mut records = Vec::new();
     let options = RunOptions { duration_s: seconds, give_true_pose: false };
     let summary = run::<()>(
@@ -54,6 +58,34 @@ fn the_same_seed_gives_the_same_bytes() {
     let (a, b, c) = (mcap_bytes(&a), mcap_bytes(&b), mcap_bytes(&c));
     assert_eq!(a, b);
     assert_ne!(a, c);
+}
+
+/// The odometry started turned is the same run with its poses turned about the origin: the
+/// truth, the scans and every draw are the same.
+#[test]
+fn odometry_started_turned_turns_only_the_odometry() {
+    let (plain, _) = hallway_run("seed-test1", 3, 20.0);
+    let heading = 0.3;
+    let (turned, _) = hallway_run_with(
+        "seed-test1",
+        SimConfig { seed: 3, odometry_heading: heading, ..SimConfig::default() },
+        20.0,
+    );
+    assert_eq!(poses(&plain, topics::GROUND_TRUTH_POSE), poses(&turned, topics::GROUND_TRUTH_POSE));
+    let scans = |r: &[Record]| r.iter().filter(|r| r.topic == topics::SCAN).cloned().collect::<Vec<_>>();
+    assert_eq!(scans(&plain), scans(&turned));
+    let (a, b) = (poses(&plain, topics::ODOM), poses(&turned, topics::ODOM));
+    assert!(a.len() > 1000 && a.len() == b.len());
+    assert!(a.last().unwrap().x.hypot(a.last().unwrap().y) > 3.0, "the robot drove");
+    let frame = Pose2::new(0.0, 0.0, heading);
+    for (p, q) in a.iter().zip(&b) {
+        let expected = frame.compose(p);
+        let dtheta = rfidbot_msgs::normalize_angle(q.theta - expected.theta);
+        assert!(
+            (q.x - expected.x).abs() < 1e-9 && (q.y - expected.y).abs() < 1e-9 && dtheta.abs() < 1e-9,
+            "{p:?} {q:?}"
+        );
+    }
 }
 
 #[test]

@@ -50,6 +50,11 @@ pub struct SimArgs {
     /// make of it shows the mapper's own errors
     #[arg(long)]
     perfect_odometry: bool,
+    /// Start the odometry turned by DEG degrees against the world: the world's walls then lie
+    /// at that angle to the map's grid, as a real building's do whichever way the robot
+    /// started (`rfidbot eval truth` aligns a trajectory rigidly, so the scores compare)
+    #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_negative_numbers = true)]
+    odometry_turn: f64,
     /// No progress bar
     #[arg(long, short)]
     quiet: bool,
@@ -111,7 +116,11 @@ impl SimArgs {
         };
         let odometry =
             if self.perfect_odometry { OdometryConfig::perfect() } else { OdometryConfig::default() };
-        let config = SimConfig { seed: self.seed, laser, odometry, ..SimConfig::default() };
+        if !self.odometry_turn.is_finite() {
+            bail!("--odometry-turn must be a number of degrees");
+        }
+        let odometry_heading = rfidbot_msgs::normalize_angle(self.odometry_turn.to_radians());
+        let config = SimConfig { seed: self.seed, laser, odometry, odometry_heading, ..SimConfig::default() };
         let mut sim = Simulator::new(&world, config.clone());
 
         let partial = self.output.with_extension("mcap.partial");
