@@ -720,8 +720,8 @@ impl Mapper {
         let mut pose = guess;
         let mut info = diagonal(25.0, 25.0, 100.0); // odometry-only: a few decimetres, a few degrees
         let mut pinned = (false, false);
-        // The same for the calibration's turn, which asks less (below).
-        let mut turn_measured = false;
+        // Whether the match pins the turn well enough for the calibration's segment (below).
+        let mut turn_on_segment = false;
         let mut matched = false;
         if points.len() >= 10 && self.local_map() {
             let window = o.window.widened(&delta);
@@ -839,12 +839,7 @@ impl Mapper {
                 // could have made over a segment (within three of its standard deviations):
                 // the bar is lowered for the match's noise, not for a turn the match alone
                 // claims.
-                let segment = odometry_information(&Pose2::new(SEGMENT_METRES, 0.0, 0.0));
-                let turned = self.nodes[k - 1].pose.between(&pose).theta - delta.theta;
-                turn_measured = pinned.1
-                    || (!recovered
-                        && h_match[(2, 2)] >= 4.0 * segment[(2, 2)]
-                        && turned.abs() <= 3.0 / segment[(2, 2)].sqrt());
+                turn_on_segment = !recovered && h_match[(2, 2)] >= 4.0 * segment_turn_information();
             } else {
                 self.stats.weak_matches += 1;
             }
@@ -852,6 +847,9 @@ impl Mapper {
             self.stats.weak_matches += 1;
         }
         let measured = self.nodes[k - 1].pose.between(&pose);
+        let turn_measured = pinned.1
+            || (turn_on_segment
+                && (measured.theta - delta.theta).abs() <= 3.0 / segment_turn_information().sqrt());
         self.calibration.observe(&delta, &measured, pinned.0, turn_measured);
         self.odometry_noise.observe(&predicted, &measured, &odometry_information(&delta), pinned.0, pinned.1);
         self.push_edge(Edge { from: k - 1, to: k, measurement: measured, information: info, robust: false });
@@ -951,6 +949,12 @@ fn odometry_information(delta: &Pose2) -> nalgebra::Matrix3<f64> {
         1.0 / (st * st),
         1.0 / (sr * sr),
     ))
+}
+
+/// The odometry's information on the turn over a calibration segment ([`SEGMENT_METRES`]
+/// straight), in [`odometry_information`]'s units.
+fn segment_turn_information() -> f64 {
+    odometry_information(&Pose2::new(SEGMENT_METRES, 0.0, 0.0))[(2, 2)]
 }
 
 /// How far out [`ray_step`] keeps neighbouring rays within a cell of each other, metres: about
