@@ -950,6 +950,34 @@ fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
         "--no-final-closures",
     ]);
     assert!(!out.contains("odometry as measured") && !out.contains("final search"), "{out}");
+    // The same log mapped as a sparse one: a scan a second, from half a second in.
+    let sparse = dir.path().join("sparse");
+    let (out, _) =
+        ok(&["map", &log, "-o", sparse.to_str().unwrap(), "-q", "--every", "1", "--every-offset", "0.5"]);
+    assert!(
+        out.contains("kept 60 of 601 scans, one every 1 s") && out.contains("mapped 60 scans ("),
+        "{out}"
+    );
+    let sparse_tum = sparse.join("trajectory.tum");
+    let (truth, _) = ok(&["eval", "truth", &log, sparse_tum.to_str().unwrap()]);
+    assert!(number_after(&truth, "ATE RMSE ") < 0.1, "{truth}");
+    let times = |path: &std::path::Path| -> Vec<f64> {
+        let text = std::fs::read_to_string(path).unwrap();
+        text.lines().skip(1).map(|l| l.split(' ').next().unwrap().parse().unwrap()).collect()
+    };
+    let (all, kept) = (times(&tum), times(&sparse_tum));
+    let due = all.iter().find(|&&t| t - all[0] >= 0.5).unwrap();
+    assert_eq!(kept[0], *due, "the first scan kept is the first 0.5 s in");
+    assert!(kept.windows(2).all(|w| w[1] - w[0] > 0.5 && w[1] - w[0] < 1.5), "{kept:?}");
+    for (args, code, says) in [
+        (&["--every", "0"][..], 1, "--every must be a number of seconds over 0"),
+        (&["--every", "1", "--every-offset", "100"][..], 1, "no laser scans 100 s or more after its first"),
+        (&["--every-offset", "1"][..], 2, "--every"),
+    ] {
+        let bad = rfidbot(&[&["map", &log, "-o", sparse.to_str().unwrap(), "-q"][..], args].concat());
+        assert_eq!(bad.status.code(), Some(code), "{args:?}");
+        assert!(text(&bad.stderr).contains(says), "{args:?}: {}", text(&bad.stderr));
+    }
     let q = dir.path().join("q.pgm");
     let (qout, _) = ok(&["quantize", out_dir.join("map.pgm").to_str().unwrap(), "-o", q.to_str().unwrap()]);
     assert!(qout.contains("background 205"), "{qout}");

@@ -95,11 +95,45 @@ pub struct MapArgs {
     /// one for every core. The map and trajectory are the same, byte for byte, for any number
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
     threads: Option<u16>,
+    /// Map only one scan every SECONDS of log time: the first, then each next one at least
+    /// SECONDS after the last kept (the odometry of the scans left out is joined up into each
+    /// interval). A dense log mapped as a sparse one, as the benchmark logs are (a scan every
+    /// 1–3 s), or a long one faster. Default: every scan
+    #[arg(long, value_name = "SECONDS")]
+    every: Option<f64>,
+    /// With --every: the first scan kept is the first this many seconds or more after the
+    /// log's first (--every 2 --every-offset 1 takes the scans --every 2 leaves out)
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0, requires = "every")]
+    every_offset: f64,
     /// No progress bar
     #[arg(long, short)]
     quiet: bool,
     #[command(flatten)]
     read: ReadArgs,
+}
+
+/// Of `scans` (in recorded order, each with its time), those kept when only one every `every`
+/// seconds is mapped: the first of each `every` seconds of log time, counted from `offset`
+/// seconds after the first scan's time (so a 10 Hz log's every 20th scan at `every` 2, not
+/// one every 2.1 s as "at least 2 s after the last kept" would give, whose 1.99 s intervals
+/// are just short). A clock stepping back to an earlier slot keeps the scan it stepped back
+/// to and counts on from there: a clock stepping back by an hour does not drop an hour.
+pub fn one_every<S>(scans: Vec<S>, time: impl Fn(&S) -> Time, every: f64, offset: f64) -> Vec<S> {
+    let Some(start) = scans.first().map(&time) else { return scans };
+    let mut last: Option<f64> = None;
+    scans
+        .into_iter()
+        .filter(|s| {
+            let since = time(s).secs_since(start) - offset;
+            if last.is_none() && since < 0.0 {
+                return false;
+            }
+            let slot = (since / every).floor();
+            let keep = last != Some(slot);
+            last = Some(slot);
+            keep
+        })
+        .collect()
 }
 
 /// The scans of a log, in the order it recorded them, with the odometry pose at each (the
@@ -167,6 +201,12 @@ impl MapArgs {
         if !(self.sigma > 0.005 && self.sigma < 1.0) {
             bail!("--sigma must be between 0.005 and 1 m");
         }
+        if self.every.is_some_and(|e| !(e.is_finite() && e > 0.0)) {
+            bail!("--every must be a number of seconds over 0");
+        }
+        if !(self.every_offset.is_finite() && self.every_offset >= 0.0) {
+            bail!("--every-offset must be a number of seconds, 0 or more");
+        }
         // The scans, the odometry, and the laser's mount: the first base_link → laser transform
         // on /tf (a run's /tf also holds the odometry again, a transform for every /odom
         // record: not decoded once the mount is found).
@@ -189,6 +229,22 @@ impl MapArgs {
         if scans.is_empty() {
             bail!("{} has no laser scans with odometry to map", self.log.display());
         }
+        let scans = match self.every {
+            Some(every) => {
+                let all = scans.len();
+                let kept = one_every(scans, |s| s.0, every, self.every_offset);
+                if kept.is_empty() {
+                    bail!(
+                        "{} has no laser scans {} s or more after its first (--every-offset)",
+                        self.log.display(),
+                        self.every_offset
+                    );
+                }
+                println!("kept {} of {all} scans, one every {every} s", kept.len());
+                kept
+            }
+            None => scans,
+        };
         let (first, last) = (scans.iter().map(|s| s.0).min(), scans.iter().map(|s| s.0).max());
         let options = MapperOptions {
             resolution: self.match_resolution,
@@ -670,6 +726,29 @@ mod tests {
         ];
         let xs: Vec<f64> = scans_with_odometry(&records).iter().map(|(_, o, _)| o.x).collect();
         assert_eq!(xs, vec![1.5, 1.25]);
+    }
+
+    #[test]
+    fn one_every_keeps_the_first_scan_of_each_interval_from_the_offset_and_where_the_clock_steps_back() {
+        let kept = |ts: &[f64], every: f64, offset: f64| -> Vec<f64> {
+            let ts: Vec<Time> = ts.iter().map(|&s| Time::from_secs_f64(s)).collect();
+            one_every(ts, |t| *t, every, offset).iter().map(|t| t.as_secs_f64()).collect()
+        };
+        // Four scans a second for 3 s: their numbers kept.
+        let quarter: Vec<f64> = (0..13).map(|i| 100.0 + i as f64 * 0.25).collect();
+        let numbers = |got: Vec<f64>| got.iter().map(|t| (t - 100.0) * 4.0).collect::<Vec<_>>();
+        assert_eq!(numbers(kept(&quarter, 1.0, 0.0)), vec![0.0, 4.0, 8.0, 12.0]);
+        assert_eq!(numbers(kept(&quarter, 0.75, 0.0)), vec![0.0, 3.0, 6.0, 9.0, 12.0]);
+        // An every that is no multiple of the scans' period does not drift: one a slot.
+        assert_eq!(numbers(kept(&quarter, 0.6, 0.0)), vec![0.0, 3.0, 5.0, 8.0, 10.0, 12.0]);
+        // The offset takes the ones in between.
+        assert_eq!(numbers(kept(&quarter, 1.0, 0.5)), vec![2.0, 6.0, 10.0]);
+        // A clock stepping back keeps the scan it stepped back to and counts on from it.
+        let stepping = kept(&[10.0, 10.5, 11.0, 9.5, 10.0, 10.5, 11.0, 11.5, 12.0], 1.0, 0.0);
+        assert_eq!(stepping, vec![10.0, 11.0, 9.5, 10.0, 11.0, 12.0]);
+        // Nothing past the offset, nothing kept; nothing in, nothing out.
+        assert!(kept(&quarter, 1.0, 10.0).is_empty());
+        assert!(kept(&[], 1.0, 0.0).is_empty());
     }
 
     #[test]
