@@ -244,6 +244,21 @@ fn the_drift_is_learnt_whichever_way_the_building_lies_on_the_grid() {
     }
 }
 
+/// A first lap of hall-ring comes back metres off, past the online window (1.2 m), and the
+/// look-alike inside it must not win over the truth beyond it. Seed 1: at the last corner the
+/// graph was 1.55 m off, and the window's match (the scan 2.4 m along the corridor it turns
+/// into, 70 % of it on the map) was taken; the wide window's match, 2 cm from the truth,
+/// scored more. Before: RMSE 0.58 m, the largest error 1.6 m; now 0.18 and 0.36 m.
+#[test]
+fn a_lap_come_back_past_the_window_closes_on_the_truth_not_its_look_alike() {
+    let records = run_world("hall-ring", 870.0);
+    let (mapper, truth, odo) = map_with(&records, 1, false);
+    let (slam, odometry) = errors(&mapper, &truth, &odo);
+    println!("hall-ring, the first 870 s: {slam:?} (odometry {odometry:?})");
+    assert!(slam.max < 0.8, "{slam:?}");
+    assert!(odometry.max > 3.0, "odometry alone is metres off: {odometry:?}");
+}
+
 /// Given perfect odometry, matching scans along corridors must keep the distance driven: a
 /// matcher drawn towards where its map is densest, ends, or is seen from farthest (a wall
 /// first seen at the laser's 5.6 m limit looks nearer than it is) shrinks or stretches every

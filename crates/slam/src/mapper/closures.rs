@@ -125,6 +125,29 @@ impl Mapper {
                 }
             }
         }
+        // A closure that pins the scan, where the graph is unsure by more than the window: the
+        // truth may lie beyond it. If the wide window has a fit elsewhere that scores more, the
+        // place is ambiguous: this one is not taken, and that one is held to be confirmed, as a
+        // wide closure. (Either may be the look-alike. Hall-ring's first lap back 1.55 m off:
+        // the window's fit was, 2.4 m from the truth. Ring-420m seed 4's back 0.73 m off: the
+        // wide window's was, and the closures after it waited until the held one lapsed: RMSE
+        // 0.19 → 0.29 m.)
+        if across.is_none()
+            && reach > window.linear
+            && let Some(other) = self.better_fit_beyond(k, &map, &seen, pose, uncertainty)
+        {
+            self.stats.loops_rejected += 1;
+            self.hold_for_confirmation(j, k, other.pose, other.information);
+            return;
+        }
+        // Nor, while the graph is that unsure, one that a closure held to be confirmed says is
+        // not where the scan is: until that one is confirmed or lapses, they are rival places,
+        // and neither is an edge. (Hall-ring: the window found its look-alike at the next five
+        // searches, and the wide window another 3.4 m off that scored more still.)
+        if reach > window.linear && self.tentative_disagrees(k, pose, across) {
+            self.stats.loops_rejected += 1;
+            return;
+        }
         self.stats.loops_accepted += 1;
         if across.is_some() {
             // It pins the scan across a corridor only: search on for one that pins it along.
@@ -170,6 +193,60 @@ impl Mapper {
         self.search_map(k, map, seen, across, Search::Online).ok().filter(|c| c.across.is_some())
     }
 
+    /// Whether the closure held to be confirmed (if any, and still able to be:
+    /// [`Mapper::hold_for_confirmation`]) puts scan `k` elsewhere than a closure's `pose`, by
+    /// more than [`MapperOptions::loop_confirm_agreement`]; for a closure across a corridor
+    /// only, elsewhere across it.
+    fn tentative_disagrees(&self, k: usize, pose: Pose2, across: Option<Across>) -> bool {
+        let o = &self.options;
+        let Some(t) = &self.tentative else { return false };
+        if t.generation != self.generation || self.nodes[k].travel - t.travel > o.loop_confirm_travel {
+            return false;
+        }
+        let there = t.correction.compose(&self.nodes[k].pose);
+        let (dx, dy) = (there.x - pose.x, there.y - pose.y);
+        let apart = match across {
+            Some(Across { axis, .. }) => (-dx * axis.sin() + dy * axis.cos()).abs(),
+            None => dx.hypot(dy),
+        };
+        apart > o.loop_confirm_agreement.linear
+            || normalize_angle(there.theta - pose.theta).abs() > o.loop_confirm_agreement.angular
+    }
+
+    /// Scan `k`'s match, in the wide window, with a map (`map`, `seen`) whose pose relative to
+    /// it is as unsure as `uncertainty`, where it fits the map better than at `fit`, its
+    /// closure in the online window: a pose that does not agree with `fit` (by
+    /// [`MapperOptions::loop_confirm_agreement`]), where all the scan's values together score
+    /// more, and inside the window's inner three quarters ([`within_wide_reach`]). None if the
+    /// wide search finds no such pose. A closure at a corner, from a first lap 1.55 m off
+    /// (hall-ring, the window 1.2 m): its match in the window lay 2.4 m from the truth and
+    /// scored 0.53, the wide window's match 2 cm from the truth 0.60.
+    fn better_fit_beyond(
+        &self,
+        k: usize,
+        map: &[[f64; 2]],
+        seen: &[Segment],
+        fit: Pose2,
+        uncertainty: Option<Uncertainty>,
+    ) -> Option<Closure> {
+        let o = &self.options;
+        let wide = self.loop_window(uncertainty, o.loop_window_wide);
+        let (me, points) = (self.nodes[k].pose, &self.nodes[k].points);
+        let field = closure_field(map, seen, points, me, wide, o);
+        let here = total_score(&field, points, fit);
+        if here >= DECISIVE_FIT {
+            return None;
+        }
+        let coarse = field.max_pooled(4);
+        let max_spread = o.loop_max_spread.min(wide.linear / 4.0);
+        let found = closure_search(&field, &coarse, points, me, wide, Search::Wide, max_spread, o).ok()?;
+        let d = fit.between(&found.pose);
+        let agree = o.loop_confirm_agreement;
+        let apart = d.x.hypot(d.y) > agree.linear || d.theta.abs() > agree.angular;
+        let better = total_score(&field, points, found.pose) > here;
+        (apart && better && within_wide_reach(me, found.pose, wide)).then_some(found)
+    }
+
     /// Scan `k` matched against a closure's map (`map`, `seen`) about where the graph has it,
     /// in `window`: [`closure_search`] on the map's field where the scan can land.
     fn search_map(
@@ -197,14 +274,9 @@ impl Mapper {
         let Ok(Closure { pose, information, .. }) = self.search_map(k, map, seen, wide, Search::Wide) else {
             return;
         };
-        // In the window's outer quarter a match is more likely the top of a slope than a peak.
-        let d = me.between(&pose);
-        if (pose.x - me.x).abs().max((pose.y - me.y).abs()) > 0.75 * wide.linear
-            || d.theta.abs() > 0.75 * wide.angular
-        {
-            return;
+        if within_wide_reach(me, pose, wide) {
+            self.hold_for_confirmation(j, k, pose, information);
         }
-        self.hold_for_confirmation(j, k, pose, information);
     }
 
     /// A closure of scan `k` with old scan `j` at `pose` that moves the graph by metres (found
@@ -256,6 +328,15 @@ impl Mapper {
             _ => self.tentative = Some(found),
         }
     }
+}
+
+/// Whether a wide window's match at `pose`, for a scan the graph has at `me`, lies in the
+/// inner three quarters of the window `wide`: in its outer quarter a match is more likely the
+/// top of a slope than a peak.
+fn within_wide_reach(me: Pose2, pose: Pose2, wide: Window) -> bool {
+    let d = me.between(&pose);
+    (pose.x - me.x).abs().max((pose.y - me.y).abs()) <= 0.75 * wide.linear
+        && d.theta.abs() <= 0.75 * wide.angular
 }
 
 /// Which search a closure's match is for.
@@ -497,6 +578,13 @@ fn better_fit<K>(
 /// 0.9–6.2 m from the truth (seen from their old scan); where the closures were right (dense
 /// ring-420m, intel-drift), elsewhere scored at most 1.2 times as much.
 const LOOK_ALIKE_MARGIN: f64 = 1.6;
+
+/// A closure's fit that scores this much, all the scan's values together, is not asked whether
+/// the wide window holds a better one ([`Mapper::better_fit_beyond`]: a search as wide as the
+/// graph's uncertainty, up to 7 m each way): the closures that had a rival there scored
+/// 0.44–0.65 (hall-ring, ring-420m, their first laps back), and those of 0.78 and more, on the
+/// same runs, had none.
+const DECISIVE_FIT: f64 = 0.8;
 
 /// The most of a scan on the map's known space for its closure to be asked whether it is a
 /// look-alike of a fit farther away: one corridor over lays about half the scan on space the
