@@ -404,9 +404,9 @@ fn sim_with_the_sick_records_its_beams_and_rate_and_maps() {
 #[test]
 fn perfect_odometry_is_the_truth_and_the_default_one_is_a_percent_long() {
     let dir = tempfile::tempdir().unwrap();
-    // The path's length over 3 m stretches, in per cent, the ATE and the relative error over
-    // 10 m of travel, of the log's odometry.
-    let odometry = |name: &str, extra: &[&str]| -> (f64, f64, f64) {
+    // The path's length over 3 m stretches, in per cent, the ATE, the relative error over
+    // 10 m of travel and the largest corner's error (degrees), of the log's odometry.
+    let odometry = |name: &str, extra: &[&str]| -> (f64, f64, f64, f64) {
         let log = dir.path().join(format!("{name}.mcap")).display().to_string();
         let mut args = vec!["sim", "seed-test3", "-o", &log, "--duration", "60", "-q"];
         args.extend_from_slice(extra);
@@ -426,15 +426,21 @@ fn perfect_odometry_is_the_truth_and_the_default_one_is_a_percent_long() {
         assert_eq!(v["relative"][1]["travel_m"].as_f64(), Some(10.0), "{json}");
         assert!((v["relative"][1]["trans_m"]["mean"].as_f64().unwrap() - relative).abs() < 5e-5, "{json}");
         assert!(v["path"]["ratio"].as_f64().unwrap() > 0.9, "{json}");
-        (number_after(&out, "ATE RMSE "), number_after(&out, " m ("), relative)
+        // The first corner of the loop is turned in the first minute.
+        assert!(out.contains("corners: 1 (turns of 30° or more"), "{out}");
+        let corner = number_after(&out.replace('°', " "), "the estimate's within ");
+        assert!((v["corners"]["max_error_deg"].as_f64().unwrap() - corner).abs() < 5e-4, "{json}");
+        (number_after(&out, "ATE RMSE "), number_after(&out, " m ("), relative, corner)
     };
-    let (rmse, percent, relative) = odometry("perfect", &["--perfect-odometry"]);
+    let (rmse, percent, relative, corner) = odometry("perfect", &["--perfect-odometry"]);
     assert!(rmse < 0.005 && percent.abs() < 0.05 && relative < 0.005, "ATE {rmse} m, path {percent} %");
+    assert!(corner < 0.01, "the corner turned {corner}° off");
     // The simulated Create's wheels measure 1 % long (and drift besides): 10 cm in 10 m at
-    // least.
-    let (rmse, percent, relative) = odometry("drifting", &[]);
+    // least, and the corner turned by more or less than it was.
+    let (rmse, percent, relative, corner) = odometry("drifting", &[]);
     assert!(rmse > 0.02 && (percent - 1.0).abs() < 0.3, "ATE {rmse} m, path {percent} %");
     assert!(relative > 0.1, "{relative} m over 10 m");
+    assert!(corner > 0.1, "the corner turned {corner}° off");
 }
 
 #[test]

@@ -9,6 +9,8 @@
 //! - The absolute trajectory error against a ground truth after the best rigid alignment.
 //! - The relative error against a ground truth: the relations metric over relations made from
 //!   the truth, each pose to the first a given distance of true travel on.
+//! - The corners: the turn between consecutive straight legs of the path, in the estimate
+//!   against the truth (a map whose corridors meet at the wrong angle).
 
 use rfidbot_msgs::Pose2;
 use std::f64::consts::PI;
@@ -352,9 +354,141 @@ pub fn path_scale(truth: &[Stamped], estimate: &[Stamped], tolerance: f64, windo
     (out.stretches > 0).then_some(out)
 }
 
+/// The turns at a path's corners in the estimate against the truth ([`corner_turns`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CornerTurns {
+    /// Corners measured.
+    pub corners: usize,
+    /// The largest difference between the estimate's turn and the truth's, degrees.
+    pub max_error_deg: f64,
+    /// Their mean, degrees.
+    pub mean_error_deg: f64,
+}
+
+/// A straight leg: its true heading stays within this of its first pose's, radians (3°).
+const LEG_STRAIGHT: f64 = 3.0 * PI / 180.0;
+/// ... for at least this much true travel, metres.
+const LEG_LENGTH: f64 = 2.0;
+/// A corner: consecutive legs whose true directions differ by this much at least, radians (30°;
+/// less is a leg broken by a wobble, or a gentle bend).
+const CORNER_TURN: f64 = PI / 6.0;
+
+/// The direction (radians) of the line fitted to `points` (their principal axis), pointing
+/// from the first towards the last.
+fn leg_direction(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    let (mx, my) = points.iter().fold((0.0, 0.0), |(x, y), p| (x + p.0 / n, y + p.1 / n));
+    let (sxx, syy, sxy) = points.iter().fold((0.0, 0.0, 0.0), |(a, b, c), p| {
+        let (dx, dy) = (p.0 - mx, p.1 - my);
+        (a + dx * dx, b + dy * dy, c + dx * dy)
+    });
+    let axis = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let (first, last) = (points[0], points[points.len() - 1]);
+    let along = (last.0 - first.0) * axis.cos() + (last.1 - first.1) * axis.sin();
+    if along < 0.0 { wrap(axis + PI) } else { axis }
+}
+
+/// The corners of `estimate` against `truth` (poses matched within `tolerance`, in the
+/// estimate's time order). The path is cut into straight legs, where the true heading stays
+/// within 3° of the leg's first for 2 m or more of true travel; a line is fitted to each leg's
+/// positions, in the truth and in the estimate, and at each pair of consecutive legs that turn
+/// 30° or more the estimate's turn is compared with the truth's. Frame-free: no alignment is
+/// needed. `None` when the path has no such corner.
+pub fn corner_turns(truth: &[Stamped], estimate: &[Stamped], tolerance: f64) -> Option<CornerTurns> {
+    let mut ordered = estimate.to_vec();
+    ordered.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let pairs = matched_pairs(truth, &ordered, tolerance);
+    // Each leg's directions: (truth, estimate).
+    let mut legs: Vec<(f64, f64)> = Vec::new();
+    let mut start = 0;
+    while start < pairs.len() {
+        let heading = pairs[start].1.2;
+        let mut end = start + 1;
+        let mut travel = 0.0;
+        while end < pairs.len() && wrap(pairs[end].1.2 - heading).abs() <= LEG_STRAIGHT {
+            let (a, b) = (pairs[end - 1].1, pairs[end].1);
+            travel += (b.0 - a.0).hypot(b.1 - a.1);
+            end += 1;
+        }
+        if travel >= LEG_LENGTH {
+            let truth: Vec<(f64, f64)> = pairs[start..end].iter().map(|(_, t)| (t.0, t.1)).collect();
+            let est: Vec<(f64, f64)> = pairs[start..end].iter().map(|(e, _)| (e.0, e.1)).collect();
+            legs.push((leg_direction(&truth), leg_direction(&est)));
+        }
+        start = end;
+    }
+    let errors: Vec<f64> = legs
+        .windows(2)
+        .filter_map(|w| {
+            let true_turn = wrap(w[1].0 - w[0].0);
+            let turn = wrap(w[1].1 - w[0].1);
+            (true_turn.abs() >= CORNER_TURN).then(|| wrap(turn - true_turn).abs().to_degrees())
+        })
+        .collect();
+    (!errors.is_empty()).then(|| CornerTurns {
+        corners: errors.len(),
+        max_error_deg: errors.iter().copied().fold(0.0, f64::max),
+        mean_error_deg: errors.iter().sum::<f64>() / errors.len() as f64,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Around a 6 m × 4 m rectangle `laps` times, a pose every 5 cm (the corners turned on the
+    /// spot), the heading along each side.
+    fn rectangle(laps: usize) -> Vec<Stamped> {
+        let corners = [(0.0, 0.0), (6.0, 0.0), (6.0, 4.0), (0.0, 4.0)];
+        let mut out = Vec::new();
+        for side in 0..4 * laps {
+            let (a, b) = (corners[side % 4], corners[(side + 1) % 4]);
+            let (dx, dy): (f64, f64) = (b.0 - a.0, b.1 - a.1);
+            let steps = (dx.hypot(dy) / 0.05).round() as usize;
+            for i in 0..steps {
+                let f = i as f64 / steps as f64;
+                out.push((out.len() as f64 * 0.1, a.0 + f * dx, a.1 + f * dy, dy.atan2(dx)));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_corners_of_a_moved_copy_are_right_and_a_bent_one_is_measured() {
+        let truth = rectangle(2);
+        // Turned and shifted as a whole: every corner as true.
+        let moved = Pose2::new(3.0, -1.0, 0.4);
+        let copy: Vec<Stamped> = truth
+            .iter()
+            .map(|&(t, x, y, yaw)| {
+                let p = moved.compose(&Pose2::new(x, y, yaw));
+                (t, p.x, p.y, p.theta)
+            })
+            .collect();
+        let c = corner_turns(&truth, &copy, 0.01).unwrap();
+        assert_eq!(c.corners, 7, "4 corners a lap, the last side's end not one");
+        assert!(c.max_error_deg < 1e-6, "{c:?}");
+        // The second lap's positions turned 2° about the start: the corner between the laps
+        // turns 2° more, every other as true.
+        let half = truth.len() / 2;
+        let bend = Pose2::new(0.0, 0.0, 2f64.to_radians());
+        let bent: Vec<Stamped> = truth
+            .iter()
+            .enumerate()
+            .map(|(i, &(t, x, y, yaw))| {
+                let p = if i >= half { bend.compose(&Pose2::new(x, y, yaw)) } else { Pose2::new(x, y, yaw) };
+                (t, p.x, p.y, p.theta)
+            })
+            .collect();
+        let c = corner_turns(&truth, &bent, 0.01).unwrap();
+        assert!((c.max_error_deg - 2.0).abs() < 1e-6, "{c:?}");
+        assert!((c.mean_error_deg - 2.0 / 7.0).abs() < 1e-6, "{c:?}");
+        // A straight path has no corner; nothing matched in time, nothing measured.
+        let line: Vec<Stamped> = (0..100).map(|i| (i as f64, i as f64 * 0.1, 0.0, 0.0)).collect();
+        assert_eq!(corner_turns(&line, &line, 0.01), None);
+        let late: Vec<Stamped> = truth.iter().map(|p| (p.0 + 1000.0, p.1, p.2, p.3)).collect();
+        assert_eq!(corner_turns(&truth, &late, 0.01), None);
+    }
 
     #[test]
     fn a_perfect_trajectory_scores_zero_and_an_offset_one_does_not() {

@@ -591,7 +591,11 @@ fn mean_std_json(m: eval::MeanStd) -> serde_json::Value {
 /// alignment: RMSE and max; the relative error over 1 m and 10 m of true travel (the relations
 /// metric, each pose related to the first that far on), which tells a trajectory jittering
 /// from scan to scan from one merely bent; and the path's length, stretch by stretch (3 m
-/// chords of the true path in both), which tells a map shrunk or stretched along the way.
+/// chords of the true path in both), which tells a map shrunk or stretched along the way; and
+/// the corners: the turn between consecutive straight legs (2 m or more, the true heading
+/// within 3°) that turn 30° or more, the estimate's against the truth's (a line fitted to each
+/// leg in both), which tells corridors meeting at the wrong angle (`seed-test3`'s target:
+/// its corners within 1°).
 ///
 /// Example:
 ///   rfidbot eval truth loop.mcap map/trajectory.tum
@@ -637,6 +641,7 @@ impl EvalTruthArgs {
             .filter_map(|&d| eval::relative_error(&truth, &est, self.tolerance, d).map(|r| (d, r)))
             .collect();
         let path = eval::path_scale(&truth, &est, self.tolerance, PATH_STRETCH);
+        let corners = eval::corner_turns(&truth, &est, self.tolerance);
         if self.json {
             let v = serde_json::json!({
                 "poses_matched": e.matched,
@@ -650,6 +655,9 @@ impl EvalTruthArgs {
                 "path": path.map(|p| serde_json::json!({
                     "stretch_m": PATH_STRETCH, "stretches": p.stretches,
                     "estimate_m": p.estimate_metres, "truth_m": p.truth_metres, "ratio": p.ratio()
+                })),
+                "corners": corners.map(|c| serde_json::json!({
+                    "corners": c.corners, "max_error_deg": c.max_error_deg, "mean_error_deg": c.mean_error_deg
                 })),
             });
             println!("{}", serde_json::to_string_pretty(&v)?);
@@ -679,6 +687,12 @@ impl EvalTruthArgs {
             println!(
                 "path length: {} stretches of {PATH_STRETCH} m, {:.3} m against the truth's {:.3} m ({percent:+.2} %: {how})",
                 p.stretches, p.estimate_metres, p.truth_metres,
+            );
+        }
+        if let Some(c) = corners {
+            println!(
+                "corners: {} (turns of 30° or more between straight legs): the estimate's within {:.3}° of the truth's, mean {:.3}°",
+                c.corners, c.max_error_deg, c.mean_error_deg
             );
         }
         Ok(())
