@@ -95,14 +95,15 @@ pub struct MapArgs {
     /// one for every core. The map and trajectory are the same, byte for byte, for any number
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
     threads: Option<u16>,
-    /// Map only one scan every SECONDS of log time: the first, then each next one at least
-    /// SECONDS after the last kept (the odometry of the scans left out is joined up into each
-    /// interval). A dense log mapped as a sparse one, as the benchmark logs are (a scan every
-    /// 1–3 s), or a long one faster. Default: every scan
+    /// Map only one scan every SECONDS of log time: the first of each SECONDS, counted from
+    /// the log's first scan (a 10 Hz log's every 10·SECONDS-th scan; the odometry of the
+    /// scans left out is joined up into each interval). A dense log mapped as a sparse one,
+    /// as the benchmark logs are (a scan every 1–3 s), or a long one faster. Default: every
+    /// scan
     #[arg(long, value_name = "SECONDS")]
     every: Option<f64>,
-    /// With --every: the first scan kept is the first this many seconds or more after the
-    /// log's first (--every 2 --every-offset 1 takes the scans --every 2 leaves out)
+    /// With --every: count the intervals from this many seconds after the log's first scan
+    /// (--every 2 --every-offset 1 takes the scans between those --every 2 takes)
     #[arg(long, value_name = "SECONDS", default_value_t = 0.0, requires = "every")]
     every_offset: f64,
     /// No progress bar
