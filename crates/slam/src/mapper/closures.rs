@@ -194,23 +194,31 @@ impl Mapper {
     }
 
     /// Whether the closure held to be confirmed (if any, and still able to be:
-    /// [`Mapper::hold_for_confirmation`]) puts scan `k` elsewhere than a closure's `pose`, by
-    /// more than [`MapperOptions::loop_confirm_agreement`]; for a closure across a corridor
-    /// only, elsewhere across it.
+    /// [`Mapper::can_confirm`]) puts scan `k` elsewhere than a closure's `pose`
+    /// ([`Mapper::agrees_with`]).
     fn tentative_disagrees(&self, k: usize, pose: Pose2, across: Option<Across>) -> bool {
-        let o = &self.options;
-        let Some(t) = &self.tentative else { return false };
-        if t.generation != self.generation || self.nodes[k].travel - t.travel > o.loop_confirm_travel {
-            return false;
-        }
+        let axis = across.map(|a| a.axis);
+        self.tentative.as_ref().is_some_and(|t| self.can_confirm(t, k) && !self.agrees_with(t, k, pose, axis))
+    }
+
+    /// Whether a held closure `t` can still be confirmed at scan `k`: the graph not optimised
+    /// since it was found, and within [`MapperOptions::loop_confirm_travel`] of it.
+    fn can_confirm(&self, t: &Tentative, k: usize) -> bool {
+        t.generation == self.generation && self.nodes[k].travel - t.travel <= self.options.loop_confirm_travel
+    }
+
+    /// Whether a held closure `t` puts scan `k` where `pose` does, within
+    /// [`MapperOptions::loop_confirm_agreement`]; for a closure across a corridor along `axis`
+    /// (world, radians), across it only.
+    fn agrees_with(&self, t: &Tentative, k: usize, pose: Pose2, axis: Option<f64>) -> bool {
+        let agree = self.options.loop_confirm_agreement;
         let there = t.correction.compose(&self.nodes[k].pose);
         let (dx, dy) = (there.x - pose.x, there.y - pose.y);
-        let apart = match across {
-            Some(Across { axis, .. }) => (-dx * axis.sin() + dy * axis.cos()).abs(),
+        let apart = match axis {
+            Some(axis) => (-dx * axis.sin() + dy * axis.cos()).abs(),
             None => dx.hypot(dy),
         };
-        apart > o.loop_confirm_agreement.linear
-            || normalize_angle(there.theta - pose.theta).abs() > o.loop_confirm_agreement.angular
+        apart <= agree.linear && normalize_angle(there.theta - pose.theta).abs() <= agree.angular
     }
 
     /// Scan `k`'s match, in the wide window, with a map (`map`, `seen`) whose pose relative to
@@ -307,17 +315,14 @@ impl Mapper {
             candidate_travel: self.nodes[j].travel,
             generation: self.generation,
         };
-        let agree = o.loop_confirm_agreement;
-        let confirms = |t: &Tentative| {
-            let d = t.correction.compose(&me).between(&pose);
-            t.generation == self.generation
-                && found.travel - t.travel <= o.loop_confirm_travel
-                && (found.candidate_travel - t.candidate_travel).abs() >= o.loop_map_travel / 2.0
-                && d.x.hypot(d.y) <= agree.linear
-                && d.theta.abs() <= agree.angular
-        };
-        match self.tentative.take() {
-            Some(t) if confirms(&t) => {
+        let elsewhere =
+            |t: &Tentative| (found.candidate_travel - t.candidate_travel).abs() >= o.loop_map_travel / 2.0;
+        let held = self.tentative.take();
+        let confirmed = held
+            .as_ref()
+            .is_some_and(|t| self.can_confirm(t, k) && elsewhere(t) && self.agrees_with(t, k, pose, None));
+        match held {
+            Some(t) if confirmed => {
                 self.push_edge(t.edge);
                 self.push_edge(found.edge);
                 self.stats.loops_accepted += 2;
