@@ -30,6 +30,13 @@ use recovery::{
     recover,
 };
 
+/// Beams this far apart (radians, 0.45°) or more are wide: a SICK's 1° (0.5° in its fine modes)
+/// against a URG's 0.35°. A wall seen through them is a row of readings 0.3–1 m apart from a
+/// few metres on, along a corridor wherever it is more than 4 m away; through fine beams, only
+/// where it is seen at under 6° (5 m away), along it from its end. There the straight joins,
+/// a few dozen in a log, changed only which of two near-equal closures won.
+const WIDE_BEAMS: f64 = 0.45 * std::f64::consts::PI / 180.0;
+
 /// Options, with defaults that suit 2-D laser logs of buildings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MapperOptions {
@@ -153,6 +160,13 @@ pub struct MapperOptions {
     /// Consecutive readings closer than this are one wall in the map scans are matched
     /// against (metres): farther apart, a gap (a doorway, an edge in depth).
     pub wall_gap: f64,
+    /// Consecutive readings farther apart than [`wall_gap`](Self::wall_gap), but closer than
+    /// this, are one wall when the reading before or after them lies on their line (metres):
+    /// a wall seen at a grazing angle. Farther apart than a doorway is wide, two readings on
+    /// one line may be two walls either side of a doorway the beams passed between.
+    pub wall_gap_straight: f64,
+    /// How far off their line that reading may lie, as a share of its distance along it.
+    pub wall_straightness: f64,
     /// When the log ends, match key scans against the [`Submap`]s of the other passes
     /// through the same place ([`Mapper::finish`]): the closures the online search, one
     /// candidate at a time in a wide window while the map was still bent, did not find.
@@ -215,6 +229,8 @@ impl Default for MapperOptions {
             loop_search_every: 0.5,
             loop_settled: 1.0,
             wall_gap: 0.3,
+            wall_gap_straight: 1.0,
+            wall_straightness: 0.02,
             final_closures: true,
             submap_travel: 8.0,
             final_window: Window { linear: 0.4, angular: 0.15 },
@@ -477,9 +493,10 @@ impl Mapper {
     /// Behind a wall, not past its end: the shadow falls along the wall's normal.
     ///
     /// Walls: the [`wall_segments`](Self::wall_segments) sampled every half cell. A wall seen
-    /// far away or at a grazing angle is a row of dots 10–30 cm apart; a field of dots dips
-    /// between them, and those dips pull a scan along the wall (along a corridor, always back
-    /// towards where the map is dense: the map shrinks).
+    /// far away or at a grazing angle is a row of dots 10 cm to metres apart; a field of dots
+    /// dips between them, and those dips pull a scan along the wall (along a corridor, back
+    /// towards where the map is dense, or, where a wide-beamed laser's dots lie metres apart,
+    /// a few centimetres either way with each scan).
     fn scan_geometry(&self, scan: &LaserScan) -> ScanGeometry {
         let o = &self.options;
         let shadow = 3.0 * o.sigma;
@@ -612,39 +629,72 @@ impl Mapper {
 
     /// A scan's usable readings as wall segments in the robot frame: consecutive readings less
     /// than [`MapperOptions::wall_gap`] apart are joined (the surface between them was seen,
-    /// the beams merely missed it); a reading with no such neighbour is a segment of length
-    /// zero.
+    /// the beams merely missed it), and so are consecutive readings up to
+    /// [`MapperOptions::wall_gap_straight`] apart that lie on one straight line with the
+    /// reading before or after them (a wall seen at a grazing angle, its readings spread along
+    /// it), when the beams are [`WIDE_BEAMS`] apart or more; a reading with no such neighbour
+    /// is a segment of length zero.
     fn wall_segments(&self, scan: &LaserScan) -> Vec<Segment> {
         let o = &self.options;
         let usable = self.usable(scan);
+        let straight = if scan.angle_increment.abs() >= WIDE_BEAMS { o.wall_gap_straight } else { 0.0 };
+        // The usable readings in beam order: their beam and endpoint.
+        let hits: Vec<(usize, [f64; 2])> = scan
+            .ranges
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| usable[i])
+            .map(|(i, &r)| {
+                let (rr, a) = (f64::from(r), scan.angle(i));
+                let q = o.laser.compose(&Pose2::new(rr * a.cos(), rr * a.sin(), 0.0));
+                (i, [q.x, q.y])
+            })
+            .collect();
+        // Whether hits `a` and `b` (consecutive beams) are joined.
+        let adjacent = |a: usize, b: usize| hits[a].0 + 1 == hits[b].0;
+        let joined = |a: usize, b: usize| {
+            let (p, q) = (hits[a].1, hits[b].1);
+            let gap = (q[0] - p[0]).hypot(q[1] - p[1]);
+            if gap < o.wall_gap {
+                return true;
+            }
+            if gap >= straight {
+                return false;
+            }
+            // The hit beyond either end, on the line through these two, past its end and about
+            // as far from it as they are apart (a grazing wall's readings spread out steadily).
+            let on_line = |c: [f64; 2], from: [f64; 2]| {
+                let (ux, uy) = ((q[0] - p[0]) / gap, (q[1] - p[1]) / gap);
+                let (dx, dy) = (c[0] - from[0], c[1] - from[1]);
+                let along = (dx * ux + dy * uy).abs();
+                along >= gap / 2.0 && (ux * dy - uy * dx).abs() <= o.wall_straightness * along
+            };
+            let before = a.checked_sub(1).filter(|&z| adjacent(z, a)).is_some_and(|z| {
+                let c = hits[z].1;
+                ((c[0] - p[0]) * (q[0] - p[0]) + (c[1] - p[1]) * (q[1] - p[1])) < 0.0 && on_line(c, p)
+            });
+            let after = (b + 1 < hits.len() && adjacent(b, b + 1)) && {
+                let c = hits[b + 1].1;
+                ((c[0] - q[0]) * (q[0] - p[0]) + (c[1] - q[1]) * (q[1] - p[1])) > 0.0 && on_line(c, q)
+            };
+            before || after
+        };
         let mut out = Vec::new();
-        let mut prev: Option<(usize, [f64; 2])> = None;
-        let mut joined = false;
-        for (i, &r) in scan.ranges.iter().enumerate() {
-            let rr = f64::from(r);
-            if !usable[i] {
-                continue;
-            }
-            let a = scan.angle(i);
-            let q = o.laser.compose(&Pose2::new(rr * a.cos(), rr * a.sin(), 0.0));
-            let p = [q.x, q.y];
-            match prev {
-                Some((j, pp)) if j + 1 == i && (p[0] - pp[0]).hypot(p[1] - pp[1]) < o.wall_gap => {
-                    out.push((pp, p));
-                    joined = true;
+        let mut last_joined = false;
+        for b in 1..hits.len() {
+            let a = b - 1;
+            if adjacent(a, b) && joined(a, b) {
+                out.push((hits[a].1, hits[b].1));
+                last_joined = true;
+            } else {
+                if !last_joined {
+                    out.push((hits[a].1, hits[a].1));
                 }
-                Some((_, pp)) => {
-                    if !joined {
-                        out.push((pp, pp));
-                    }
-                    joined = false;
-                }
-                None => {}
+                last_joined = false;
             }
-            prev = Some((i, p));
         }
-        if let (Some((_, pp)), false) = (prev, joined) {
-            out.push((pp, pp));
+        if let (Some(&(_, p)), false) = (hits.last(), last_joined) {
+            out.push((p, p));
         }
         out
     }
@@ -1081,6 +1131,93 @@ mod tests {
                 "at {resolution} m: {front} seen in front, {behind} behind"
             );
         }
+    }
+
+    /// A SICK scan (181 beams at 1°, noise-free, no return past 80 m) from the origin of a
+    /// world of wall segments.
+    fn sick_scan(walls: &[([f64; 2], [f64; 2])]) -> LaserScan {
+        let increment = 1f64.to_radians();
+        let ranges = (0..181)
+            .map(|i| {
+                let (s, c) = (-std::f64::consts::FRAC_PI_2 + i as f64 * increment).sin_cos();
+                walls
+                    .iter()
+                    .filter_map(|&(a, b)| {
+                        // The ray t·(c, s) meets a + u·(b − a), u in [0, 1].
+                        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+                        let det = ex * s - ey * c;
+                        if det.abs() < 1e-12 {
+                            return None;
+                        }
+                        let t = (ex * a[1] - ey * a[0]) / det;
+                        let u = (c * a[1] - s * a[0]) / det;
+                        (t > 0.0 && (0.0..=1.0).contains(&u)).then_some(t)
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .map(|r| if r < 80.0 { r as f32 } else { 0.0 })
+            .collect();
+        LaserScan {
+            angle_min: -std::f64::consts::FRAC_PI_2,
+            angle_increment: increment,
+            range_min: 0.1,
+            range_max: 80.0,
+            ranges,
+            ..Default::default()
+        }
+    }
+
+    /// The longest stretch of `x` within `[from, to]` along the wall `y` that the scan's wall
+    /// points (every half cell where a wall was seen) leave empty.
+    fn widest_gap(walls: &[[f64; 2]], y: f64, from: f64, to: f64) -> f64 {
+        let mut xs: Vec<f64> = walls
+            .iter()
+            .filter(|p| (p[1] - y).abs() < 0.01 && p[0] >= from && p[0] <= to)
+            .map(|p| p[0])
+            .collect();
+        xs.push(from);
+        xs.push(to);
+        xs.sort_by(f64::total_cmp);
+        xs.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max)
+    }
+
+    /// A corridor 2 m wide seen through 1° beams: from 3 m on, its side walls' readings lie
+    /// 0.3–1 m apart along them, each a dot in a map of dots whose dips pull a scan along the
+    /// corridor (ring-420m with perfect odometry and a scan a second: 0.5 % too long). They
+    /// lie on one line, so they are one wall. A doorway the beams saw through, and the wall
+    /// behind a pillar's shadow, are not joined to the wall before them.
+    #[test]
+    fn a_wall_seen_at_a_grazing_angle_is_one_wall_and_a_doorway_a_gap() {
+        let mapper = Mapper::new(MapperOptions::default());
+        let w = |x0: f64, y0: f64, x1: f64, y1: f64| ([x0, y0], [x1, y1]);
+        let corridor = [w(-50.0, 1.0, 50.0, 1.0), w(-50.0, -1.0, 50.0, -1.0), w(50.0, -1.0, 50.0, 1.0)];
+        let g = mapper.scan_geometry(&sick_scan(&corridor));
+        for y in [1.0, -1.0] {
+            // Readings 1° apart at 7 m, a metre off: 0.86 m apart along the wall.
+            let gap = widest_gap(&g.walls, y, 1.0, 7.0);
+            assert!(gap <= 0.03, "the wall at y = {y} has a gap of {gap:.2} m");
+        }
+        // With a doorway 1.2 m wide at x 4–5.2 on the left, a room 3 m deep behind it: the
+        // beams through it reach the room, and the wall is not drawn across it.
+        let mut with_door = vec![w(-50.0, 1.0, 4.0, 1.0), w(5.2, 1.0, 50.0, 1.0), w(4.0, 4.0, 5.2, 4.0)];
+        with_door.extend([w(-50.0, -1.0, 50.0, -1.0), w(50.0, -1.0, 50.0, 1.0)]);
+        let scan = sick_scan(&with_door);
+        let through = scan.ranges.iter().filter(|&&r| r > 3.0 && r < 6.0 && r > 0.0).count();
+        assert!(through >= 2, "the beams see the room through the doorway");
+        let g = mapper.scan_geometry(&scan);
+        let gap = widest_gap(&g.walls, 1.0, 3.0, 6.0);
+        assert!(gap >= 1.0, "the doorway is {gap:.2} m wide in the map");
+        // A pillar 0.25 m deep on the right wall at x = 3: the wall hit past its shadow
+        // (nearly in line with the pillar's face before it) is not the pillar's.
+        let mut with_pillar = corridor.to_vec();
+        with_pillar.extend([
+            w(3.0, -1.0, 3.0, -0.75),
+            w(3.0, -0.75, 3.25, -0.75),
+            w(3.25, -0.75, 3.25, -1.0),
+        ]);
+        let g = mapper.scan_geometry(&sick_scan(&with_pillar));
+        let shadow = widest_gap(&g.walls, -1.0, 3.3, 7.0);
+        assert!(shadow >= 1.0, "the pillar's shadow ({shadow:.2} m) is not drawn as wall");
     }
 
     #[test]

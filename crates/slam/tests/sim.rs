@@ -3,7 +3,7 @@
 
 use rfidbot_control::{Controller, HallwayDrive, RouteConfig, RouteFollower};
 use rfidbot_msgs::{Message, Pose2, Record, topics};
-use rfidbot_sim::{DriveKind, RunOptions, SimConfig, Simulator, World, run};
+use rfidbot_sim::{DriveKind, LaserConfig, RunOptions, SimConfig, Simulator, World, run};
 use rfidbot_slam::eval::{Stamped, TrajectoryError, absolute_error};
 use rfidbot_slam::matcher::Window;
 use rfidbot_slam::{Mapper, MapperOptions, MapperStats};
@@ -36,7 +36,17 @@ fn run_world(name: &str, seconds: f64) -> Vec<Record> {
 
 /// A simulated run's records.
 fn record(world: &World, controller: &mut dyn Controller, seconds: f64) -> Vec<Record> {
-    let mut sim = Simulator::new(world, SimConfig::default());
+    record_with(world, controller, seconds, SimConfig::default())
+}
+
+/// A simulated run's records, with this simulator's configuration.
+fn record_with(
+    world: &World,
+    controller: &mut dyn Controller,
+    seconds: f64,
+    config: SimConfig,
+) -> Vec<Record> {
+    let mut sim = Simulator::new(world, config);
     let mut records = Vec::new();
     let options = RunOptions { duration_s: seconds, give_true_pose: true };
     run::<()>(
@@ -280,6 +290,35 @@ fn perfect_odometry_stays_perfect_along_corridors() {
         last.pose
     );
     assert!(worst < 0.08, "the matcher moved a perfectly predicted scan by {worst:.3} m");
+}
+
+/// The same with a SICK LMS 200's 1° beams and a scan a second, along ring-420m's bare
+/// corridors: their side walls' readings lie 0.3–1 m apart from 4 m to 7 m, and a map of such dots
+/// drew each scan along the corridor by its dips, a few centimetres one way or the other
+/// (over the first half of the ring, 418 m: ATE 0.31 m, the path 0.23 % too long; over the
+/// whole log 0.5 %). Joined where they lie on a line, up to 1 m apart, they are a wall that
+/// pins nothing along it, and the prediction stands (0.14 m, +0.13 %; the dots farther out,
+/// past 7 m, still pull a little: joined up to 2 m apart, 0.08 m).
+#[test]
+fn perfect_odometry_stays_perfect_along_bare_corridors_seen_through_wide_beams() {
+    let world = World::load("ring-420m").unwrap();
+    let route = world.route.clone().unwrap();
+    let mut follower = RouteFollower::new(RouteConfig::default(), route.waypoints, route.is_loop, 1);
+    let config = SimConfig { laser: LaserConfig::sick_lms200(), ..SimConfig::default() };
+    let records = record_with(&world, &mut follower, 1200.0, config);
+    // The SICK's 5 scans a second, one a second.
+    let (mapper, truth, _) = added(&records, 5, true, |_, p| p, MapperOptions::default());
+    let length = |p: &[Stamped]| p.windows(2).map(|w| (w[1].1 - w[0].1).hypot(w[1].2 - w[0].2)).sum::<f64>();
+    let path: Vec<Stamped> = poses(&mapper);
+    let (mapped, driven) = (length(&path), length(&truth));
+    let (slam, _) = errors(&mapper, &truth, &truth);
+    println!(
+        "perfect odometry, {driven:.1} m of bare corridors a scan a second: mapped {mapped:.2} m ({:+.2} %), ATE {:.3} m",
+        100.0 * (mapped / driven - 1.0),
+        slam.rmse
+    );
+    assert!(slam.rmse < 0.2, "perfect odometry mapped {:.3} m off", slam.rmse);
+    assert!((mapped / driven - 1.0).abs() < 0.002, "mapped {mapped:.2} m of {driven:.2} m");
 }
 
 /// An odometry that misses 1.2 rad of turn (a wheel slipping in a turn on the spot):
