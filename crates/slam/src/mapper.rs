@@ -1181,8 +1181,8 @@ mod tests {
         xs.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max)
     }
 
-    /// A corridor 2 m wide seen through 1° beams: from 3 m on, its side walls' readings lie
-    /// 0.3–1 m apart along them, each a dot in a map of dots whose dips pull a scan along the
+    /// A corridor 2 m wide seen through 1° beams: from about 4 m on, its side walls' readings
+    /// lie 0.3–1 m apart along them, each a dot in a map of dots whose dips pull a scan along the
     /// corridor (ring-420m with perfect odometry and a scan a second: 0.5 % too long). They
     /// lie on one line, so they are one wall. A doorway the beams saw through, and the wall
     /// behind a pillar's shadow, are not joined to the wall before them.
@@ -1202,7 +1202,7 @@ mod tests {
         let mut with_door = vec![w(-50.0, 1.0, 4.0, 1.0), w(5.2, 1.0, 50.0, 1.0), w(4.0, 4.0, 5.2, 4.0)];
         with_door.extend([w(-50.0, -1.0, 50.0, -1.0), w(50.0, -1.0, 50.0, 1.0)]);
         let scan = sick_scan(&with_door);
-        let through = scan.ranges.iter().filter(|&&r| r > 3.0 && r < 6.0 && r > 0.0).count();
+        let through = scan.ranges.iter().filter(|&&r| r > 3.0 && r < 6.0).count();
         assert!(through >= 2, "the beams see the room through the doorway");
         let g = mapper.scan_geometry(&scan);
         let gap = widest_gap(&g.walls, 1.0, 3.0, 6.0);
