@@ -519,7 +519,7 @@ impl Mapper {
             seen.push(([laser.x, laser.y], [end.x, end.y]));
         }
         let mut walls = Vec::new();
-        for (a, b) in self.wall_segments(scan) {
+        for (a, b) in self.wall_segments(scan, &usable) {
             seen.push((a, b));
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
             let length = dx.hypot(dy);
@@ -633,10 +633,9 @@ impl Mapper {
     /// [`MapperOptions::wall_gap_straight`] apart that lie on one straight line with the
     /// reading before or after them (a wall seen at a grazing angle, its readings spread along
     /// it), when the beams are [`WIDE_BEAMS`] apart or more; a reading with no such neighbour
-    /// is a segment of length zero.
-    fn wall_segments(&self, scan: &LaserScan) -> Vec<Segment> {
+    /// is a segment of length zero. `usable`: [`usable`](Self::usable) of the scan.
+    fn wall_segments(&self, scan: &LaserScan, usable: &[bool]) -> Vec<Segment> {
         let o = &self.options;
-        let usable = self.usable(scan);
         let straight = if scan.angle_increment.abs() >= WIDE_BEAMS { o.wall_gap_straight } else { 0.0 };
         // The usable readings in beam order: their beam and endpoint.
         let hits: Vec<(usize, [f64; 2])> = scan
@@ -663,8 +662,8 @@ impl Mapper {
             }
             // The hit beyond either end, on the line through these two, past its end and about
             // as far from it as they are apart (a grazing wall's readings spread out steadily).
+            let (ux, uy) = ((q[0] - p[0]) / gap, (q[1] - p[1]) / gap);
             let on_line = |c: [f64; 2], from: [f64; 2]| {
-                let (ux, uy) = ((q[0] - p[0]) / gap, (q[1] - p[1]) / gap);
                 let (dx, dy) = (c[0] - from[0], c[1] - from[1]);
                 let along = (dx * ux + dy * uy).abs();
                 along >= gap / 2.0 && (ux * dy - uy * dx).abs() <= o.wall_straightness * along
