@@ -9,6 +9,6 @@ mod geometry;
 mod map;
 mod yaml;
 
-pub use geometry::{GridGeometry, floor_index};
+pub use geometry::{CellLocator, GridGeometry, floor_index};
 pub use map::{Cell, MapError, MapMode, OccupancyMap};
 pub use yaml::MapYaml;

@@ -1,7 +1,7 @@
 //! A likelihood field: for each cell, how likely a laser endpoint is there, `exp(−d²/2σ²)`
 //! of the distance `d` to the nearest map point; sampled bilinearly with its gradient.
 
-use rfidbot_gridmap::{GridGeometry, floor_index};
+use rfidbot_gridmap::{CellLocator, GridGeometry, floor_index};
 
 /// A line segment's two ends, world frame: a ray or a stretch of wall known to be seen.
 pub type Segment = ([f64; 2], [f64; 2]);
@@ -26,7 +26,7 @@ pub struct LikelihoodField {
     score_scale: f64,
     /// The grid the field would cover uncropped, and where this one's first column and row
     /// lie on it (see [`cropped`](Self::cropped)): rays are walked on it.
-    extent: GridGeometry,
+    extent: CellLocator,
     offset: (usize, usize),
 }
 
@@ -147,7 +147,7 @@ impl LikelihoodField {
             reach: reach as f64 * resolution,
             vouching: Vouching::default(),
             score_scale: perfect_score(REFERENCE.0, REFERENCE.1) / perfect_score(resolution, sigma),
-            extent,
+            extent: CellLocator::new(extent),
             offset: (0, 0),
         };
         if let Some(keep) = keep {
@@ -175,7 +175,7 @@ impl LikelihoodField {
     /// cap), the edges on multiples of 4 cells from the whole grid's so that coarse cells are
     /// the same blocks of fine ones, and one coarse cell more.
     fn crop(&self, keep: Bounds) -> (GridGeometry, (usize, usize)) {
-        let e = self.extent;
+        let e = self.extent.geometry();
         let pad = i64::from(self.unseen_cap() / crate::distance::STEP) + 4;
         let column = |x: f64| floor_index((x - e.origin_x) / e.resolution);
         let row = |y: f64| floor_index((y - e.origin_y) / e.resolution);
@@ -297,7 +297,7 @@ impl LikelihoodField {
         for (a, b) in rays {
             let (lo, hi) = ([a[0].min(b[0]), a[1].min(b[1])], [a[0].max(b[0]), a[1].max(b[1])]);
             if hi[0] >= near.min[0] && lo[0] <= near.max[0] && hi[1] >= near.min[1] && lo[1] <= near.max[1] {
-                self.see(&mut seen, *a, *b, |_| {});
+                self.see_telling::<false>(&mut seen, *a, *b, |_| {});
             }
         }
         let unseen: Vec<bool> = seen.iter().map(|s| !s).collect();
@@ -314,13 +314,28 @@ impl LikelihoodField {
     /// Marks the cells of the segment `a`–`b` seen (and the endpoint's four neighbours: the
     /// wall's surface on both sides of the hit), unless an end is off the grid; `newly` is
     /// told the index of each cell that was not seen before.
-    pub(crate) fn see(&self, seen: &mut [bool], a: [f64; 2], b: [f64; 2], mut newly: impl FnMut(usize)) {
-        let (g, e) = (self.geometry, self.extent);
-        let (Some((x0, y0)), Some((x1, y1))) = (e.cell_of(a[0], a[1]), e.cell_of(b[0], b[1])) else {
+    pub(crate) fn see(&self, seen: &mut [bool], a: [f64; 2], b: [f64; 2], newly: impl FnMut(usize)) {
+        self.see_telling::<true>(seen, a, b, newly);
+    }
+
+    /// [`see`](Self::see), telling the newly seen cells only if `TELL` (without, each cell is
+    /// marked without first being read: most cells a ray crosses were seen by earlier rays).
+    fn see_telling<const TELL: bool>(
+        &self,
+        seen: &mut [bool],
+        a: [f64; 2],
+        b: [f64; 2],
+        mut newly: impl FnMut(usize),
+    ) {
+        let (g, located, e) = (self.geometry, &self.extent, self.extent.geometry());
+        let (Some((x0, y0)), Some((x1, y1))) = (located.cell_of(a[0], a[1]), located.cell_of(b[0], b[1]))
+        else {
             return;
         };
         let mut mark = |i: usize| {
-            if !seen[i] {
+            if !TELL {
+                seen[i] = true;
+            } else if !seen[i] {
                 seen[i] = true;
                 newly(i);
             }
@@ -461,17 +476,23 @@ impl LikelihoodField {
         let g = &self.geometry;
         let fx = (x - g.origin_x) / g.resolution - 0.5;
         let fy = (y - g.origin_y) / g.resolution - 0.5;
-        let (x0, y0) = (floor_index(fx), floor_index(fy));
-        let (tx, ty) = (fx - x0 as f64, fy - y0 as f64);
-        let inside = x0 >= 0 && y0 >= 0 && x0 + 1 < g.width as i64 && y0 + 1 < g.height as i64;
-        let corners = if inside {
-            let i = y0 as usize * g.width + x0 as usize;
+        // All four on the grid exactly when 0 ≤ ⌊f⌋ and ⌊f⌋ + 1 < width, that is when
+        // 0 ≤ f < width − 1 (NaN fails both), where ⌊f⌋ is f truncated.
+        if fx >= 0.0
+            && fy >= 0.0
+            && fx < g.width.saturating_sub(1) as f64
+            && fy < g.height.saturating_sub(1) as f64
+        {
+            let (x0, y0) = (fx as usize, fy as usize);
+            let i = y0 * g.width + x0;
             let v = &self.values;
-            [v[i], v[i + 1], v[i + g.width], v[i + g.width + 1]]
-        } else {
-            [self.cell(x0, y0), self.cell(x0 + 1, y0), self.cell(x0, y0 + 1), self.cell(x0 + 1, y0 + 1)]
-        };
-        (corners, tx, ty)
+            let corners = [v[i], v[i + 1], v[i + g.width], v[i + g.width + 1]];
+            return (corners, fx - x0 as f64, fy - y0 as f64);
+        }
+        let (x0, y0) = (floor_index(fx), floor_index(fy));
+        let corners =
+            [self.cell(x0, y0), self.cell(x0 + 1, y0), self.cell(x0, y0 + 1), self.cell(x0 + 1, y0 + 1)];
+        (corners, fx - x0 as f64, fy - y0 as f64)
     }
 
     fn interpolate(&self, [v00, v10, v01, v11]: [f32; 4], tx: f64, ty: f64) -> (f64, f64, f64) {
@@ -516,7 +537,7 @@ impl LikelihoodField {
             reach: self.reach,
             vouching: Vouching::default(),
             score_scale: self.score_scale,
-            extent: geometry,
+            extent: CellLocator::new(geometry),
             offset: (0, 0),
         }
     }
@@ -568,7 +589,7 @@ mod tests {
             let keep = Bounds { min: [corner.0, corner.1], max: [corner.0 + size.0, corner.1 + size.1] };
             let whole = LikelihoodField::new(&walls, 0.05, 0.07, 0.5).with_unknown(&rays);
             let part = LikelihoodField::cropped(&walls, 0.05, 0.07, 0.5, keep).with_unknown(&rays);
-            proptest::prop_assert_eq!(part.extent, whole.geometry);
+            proptest::prop_assert_eq!(part.extent.geometry(), whole.geometry);
             let (g, (ox, oy)) = (part.geometry, part.offset);
             proptest::prop_assert!(g.width <= whole.geometry.width && g.height <= whole.geometry.height);
             // Whether cell (x, y) of `field` overlaps the part kept.
