@@ -5,7 +5,7 @@
 
 use faer::linalg::solvers::SolveCore;
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
 use faer::{Conj, Mat, Side};
 use nalgebra::{Matrix2, Matrix3, Vector2};
 use rfidbot_msgs::{Pose2, normalize_angle};
@@ -87,8 +87,10 @@ fn cost(poses: &[Pose2], edges: &[Edge], cauchy: f64) -> f64 {
 
 /// The normal equations H Δ = −b of a graph at its poses.
 struct NormalEquations {
-    /// The lower triangle of H (duplicates to be summed).
-    triplets: Vec<Triplet<usize, usize, f64>>,
+    /// The lower triangle of H: its entries' rows and columns (duplicates to be summed) and
+    /// their values.
+    entries: Vec<Pair<usize, usize>>,
+    values: Vec<f64>,
     b: Vec<f64>,
     /// H's diagonal, for the damping.
     diagonal: Vec<f64>,
@@ -100,7 +102,8 @@ struct NormalEquations {
 #[allow(clippy::needless_range_loop, reason = "3×3 block products read clearest as index loops")]
 fn normal_equations(poses: &[Pose2], edges: &[Edge], cauchy: f64) -> NormalEquations {
     let n = poses.len();
-    let mut triplets: Vec<Triplet<usize, usize, f64>> = Vec::with_capacity(edges.len() * 27 + 9 * n);
+    let mut entries = Vec::with_capacity(edges.len() * 21 + 6 * n);
+    let mut values = Vec::with_capacity(edges.len() * 21 + 6 * n);
     let mut b = vec![0.0; 3 * n];
     let mut diagonal = vec![0.0; 3 * n];
     let mut total = 0.0;
@@ -123,7 +126,8 @@ fn normal_equations(poses: &[Pose2], edges: &[Edge], cauchy: f64) -> NormalEquat
                             .sum::<f64>()
                             * w;
                         if v != 0.0 {
-                            triplets.push(Triplet::new(row, column, v));
+                            entries.push(Pair { row, col: column });
+                            values.push(v);
                             if row == column {
                                 diagonal[row] += v;
                             }
@@ -141,13 +145,11 @@ fn normal_equations(poses: &[Pose2], edges: &[Edge], cauchy: f64) -> NormalEquat
         }
     }
     // Hold pose 0 where it is; a tiny damping keeps the system well posed.
-    for k in 0..3 {
-        triplets.push(Triplet::new(k, k, 1e9));
+    for (k, v) in (0..3).map(|k| (k, 1e9)).chain((0..3 * n).map(|k| (k, 1e-6))) {
+        entries.push(Pair { row: k, col: k });
+        values.push(v);
     }
-    for k in 0..3 * n {
-        triplets.push(Triplet::new(k, k, 1e-6));
-    }
-    NormalEquations { triplets, b, diagonal, total }
+    NormalEquations { entries, values, b, diagonal, total }
 }
 
 /// Optimises `poses` (pose 0 held fixed) for `iterations` at most; `cauchy` is the robust
@@ -171,21 +173,19 @@ pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: 
     // on the matrix's pattern alone: an iteration whose pattern is the last one's reuses it
     // (damping adds to the diagonal, which the pattern has already).
     let mut symbolic: Option<(Vec<usize>, Vec<usize>, SymbolicLlt<usize>)> = None;
+    // Likewise the order faer sums the entries in, undamped and damped.
+    let (mut undamped, mut damped) = (Assembly::default(), Assembly::default());
     for _ in 0..iterations {
-        let NormalEquations { triplets, b, diagonal, total } = normal_equations(poses, edges, cauchy);
+        let NormalEquations { entries, values, b, diagonal, total } = normal_equations(poses, edges, cauchy);
         let mut solve = |damping: f64| -> Option<Vec<f64>> {
-            let damped;
-            let triplets = if damping > 0.0 {
-                damped = triplets
-                    .iter()
-                    .copied()
-                    .chain(diagonal.iter().enumerate().map(|(k, d)| Triplet::new(k, k, damping * d)))
-                    .collect::<Vec<_>>();
-                &damped
+            let h = if damping > 0.0 {
+                // The damping: one more entry on each of the diagonal's.
+                let entries = entries.iter().copied().chain((0..3 * n).map(|k| Pair { row: k, col: k }));
+                let values = values.iter().copied().chain(diagonal.iter().map(|d| damping * d));
+                damped.matrix(3 * n, entries, values)?
             } else {
-                &triplets
+                undamped.matrix(3 * n, entries.iter().copied(), values.iter().copied())?
             };
-            let h = SparseColMat::<usize, f64>::try_new_from_triplets(3 * n, 3 * n, triplets).ok()?;
             let pattern = h.symbolic();
             let analysed = match &symbolic {
                 Some((c, r, s)) if c == pattern.col_ptr() && r == pattern.row_idx() => s.clone(),
@@ -235,6 +235,36 @@ pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: 
         }
     }
     last
+}
+
+/// Symmetric matrices assembled again and again from entries in one pattern: the pattern's
+/// structure and the order in which the entries are summed (faer's, as
+/// [`SparseColMat::try_new_from_triplets`] would work them out) kept for the next matrix
+/// whose entries lie where this one's did.
+#[derive(Default)]
+struct Assembly {
+    entries: Vec<Pair<usize, usize>>,
+    order: Option<(SymbolicSparseColMat<usize>, Argsort<usize>)>,
+}
+
+impl Assembly {
+    /// The `n × n` matrix of `entries` (duplicates summed) holding `values`.
+    fn matrix(
+        &mut self,
+        n: usize,
+        entries: impl Iterator<Item = Pair<usize, usize>>,
+        values: impl Iterator<Item = f64>,
+    ) -> Option<SparseColMat<usize, f64>> {
+        let entries: Vec<_> = entries.collect();
+        let kept = self.order.as_ref().is_some_and(|(s, _)| s.nrows() == n) && self.entries == entries;
+        if !kept {
+            self.order = SymbolicSparseColMat::try_new_from_indices(n, n, &entries).ok();
+            self.entries = entries;
+        }
+        let (symbolic, order) = self.order.as_ref()?;
+        let values: Vec<f64> = values.collect();
+        SparseColMat::new_from_argsort(symbolic.clone(), order, &values).ok()
+    }
 }
 
 /// The first damping tried when the Gauss–Newton step does not lower the error.
