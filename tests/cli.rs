@@ -784,15 +784,18 @@ fn the_hard_intel_log_maps_at_coarse_and_fine_cells_too() {
     // At 10 cm: its odometry misses turns on the spot by up to 55 degrees; the recovery finds
     // them by a score threshold, which 10 cm cells had put out of reach (a right match scores
     // about a tenth less there unless scores are scaled to the cell size): 2.95 m, then 0.15;
-    // and asked for 50 points, which a small room's walls are not at 10 cm cells: now 0.063.
+    // and asked for 50 points, which a small room's walls are not at 10 cm cells: 0.063. Then
+    // 0.149 once walls seen through wide beams were joined: the recovery's coarse search, on
+    // blocks of 4 × 4 cells, never refined a turn of 0.58 rad the odometry missed (scan 835);
+    // on blocks of 2 × 2: 0.064.
     // At 3 cm it bent (0.27 m over the relations): its 1° beams, every other one marked as a
     // ray, left most cells in front of a wall unseen and the wall known only behind. Every
     // beam now: 0.066 (0.069 since a recovery and a match ask the scan to overlap the map at
-    // the odometry's prediction).
+    // the odometry's prediction; 0.066 on the recovery's 2 × 2 blocks).
     let (Some(hard), Some(rel)) = (shared("intel-drift-hard.clf.gz"), shared("intel.relations")) else {
         return;
     };
-    for (cells, most) in [("0.1", 0.3), ("0.03", 0.1)] {
+    for (cells, most) in [("0.1", 0.1), ("0.03", 0.1)] {
         let (_, mean) = mapped_relations_error(&hard, &rel, &["--match-resolution", cells]);
         assert!(mean < most, "at {cells} m: mean translational error {mean} m over the relations");
     }

@@ -82,6 +82,16 @@ pub(super) fn fits_shared_better(
     shared >= SHARED_POINTS && (sum_prediction - sum_found) / shared as f64 > SHARED_MARGIN
 }
 
+/// The blocks of fine cells (a side) whose maxima the recovery's coarse search sums. The local
+/// map's own coarse field pools 4 × 4 for a window of a few tenths of a radian; over a quarter
+/// turn either way, on blocks that wide, headings tenths of a radian wrong lay as many points
+/// near some wall as the right one lays on them. On intel-drift-hard (at 3, 5 and 10 cm cells,
+/// about 100 recoveries searched each), the coarse candidate that leads to the best fine pose
+/// of the whole search was among the 6 refined in 91–93 of the searches on blocks of 4 × 4,
+/// in 95–97 on blocks of 2 × 2; at 10 cm cells, a turn on the spot of 0.58 rad the odometry
+/// missed (scan 835) was refined only on the smaller blocks, and missed it turned the map.
+const RECOVERY_POOL: usize = 2;
+
 /// The odometry's gate: χ² of three degrees of freedom at 99.9 %.
 const ODOMETRY_GATE: f64 = 16.27;
 
@@ -157,9 +167,16 @@ pub(super) fn recover(
         return None;
     }
     let wide = Window { linear: window.linear.max(0.5), angular: o.recovery_turn };
-    let r = correlative(field, coarse, points, guess, wide, 6);
+    let r = correlative(field, &field.max_pooled(RECOVERY_POOL), points, guess, wide, 6);
     let margin = if at_edge { 0.0 } else { RECOVERY_MARGIN };
     if r.score < m.score + margin || r.score < good {
+        return None;
+    }
+    // Nor, the match not at the window's edge, a heading inside the window: the search had
+    // it, and a better fit there is a fit the search missed, not the odometry's failure.
+    // (Hall-ring with a scan every 3 s: "recovered" headings 0.01–0.04 rad from the match's,
+    // which then left the odometry's heading out of the interval's edge.)
+    if !at_edge && normalize_angle(r.pose.theta - guess.theta).abs() < 0.9 * window.angular {
         return None;
     }
     // Nor a heading at the edge of this search's own window, for the same reason: the truth
@@ -265,6 +282,29 @@ mod tests {
         let near = Pose2::new(truth.x, truth.y, truth.theta - 0.1);
         let m = correlative(&field, &coarse, &scan, near, window, 6);
         assert_eq!(recover(&field, &coarse, &scan, near, 0.0, window, &m, &o), None);
+    }
+
+    #[test]
+    fn a_better_fit_inside_the_window_is_the_searchs_miss_not_a_failed_odometry() {
+        // The odometry is right, and the window's search returned a poor fit 20 cm off the
+        // truth, well inside its window: the recovery's search finds the truth, at the
+        // odometry's heading, but nothing recovers the odometry there.
+        let truth = Pose2::new(2.013, 1.537, 0.3);
+        let (field, coarse, scan, o) = room_fields(truth);
+        let window = Window { linear: 0.3, angular: 0.2 };
+        let off = Pose2::new(truth.x + 0.2, truth.y, truth.theta);
+        let missed = Match { pose: off, score: score(&field, &scan, off), spread: Default::default() };
+        let fits = score(&field, &scan, truth);
+        assert!(
+            missed.score < o.recovery_score && fits > missed.score + RECOVERY_MARGIN,
+            "{missed:?} {fits}"
+        );
+        assert_eq!(recover(&field, &coarse, &scan, truth, 0.0, window, &missed, &o), None);
+        // The same fit with the odometry's heading 0.4 rad out: the turn is recovered.
+        let turned = Pose2::new(truth.x, truth.y, truth.theta - 0.4);
+        let missed = Match { pose: Pose2::new(off.x, off.y, turned.theta), ..missed };
+        let (anchor, _) = recover(&field, &coarse, &scan, turned, 0.0, window, &missed, &o).expect("turned");
+        assert!((anchor.theta - truth.theta).abs() < 0.02, "{anchor:?}");
     }
 
     #[test]
