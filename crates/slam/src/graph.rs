@@ -180,11 +180,13 @@ pub fn optimize(poses: &mut [Pose2], edges: &[Edge], iterations: usize, cauchy: 
         let mut solve = |damping: f64| -> Option<Vec<f64>> {
             let h = if damping > 0.0 {
                 // The damping: one more entry on each of the diagonal's.
-                let entries = entries.iter().copied().chain((0..3 * n).map(|k| Pair { row: k, col: k }));
-                let values = values.iter().copied().chain(diagonal.iter().map(|d| damping * d));
-                damped.matrix(3 * n, entries, values)?
+                let diagonal_entries = (0..3 * n).map(|k| Pair { row: k, col: k });
+                let entries: Vec<_> = entries.iter().copied().chain(diagonal_entries).collect();
+                let values: Vec<_> =
+                    values.iter().copied().chain(diagonal.iter().map(|d| damping * d)).collect();
+                damped.matrix(3 * n, &entries, &values)?
             } else {
-                undamped.matrix(3 * n, entries.iter().copied(), values.iter().copied())?
+                undamped.matrix(3 * n, &entries, &values)?
             };
             let pattern = h.symbolic();
             let analysed = match &symbolic {
@@ -252,18 +254,16 @@ impl Assembly {
     fn matrix(
         &mut self,
         n: usize,
-        entries: impl Iterator<Item = Pair<usize, usize>>,
-        values: impl Iterator<Item = f64>,
+        entries: &[Pair<usize, usize>],
+        values: &[f64],
     ) -> Option<SparseColMat<usize, f64>> {
-        let entries: Vec<_> = entries.collect();
         let kept = self.order.as_ref().is_some_and(|(s, _)| s.nrows() == n) && self.entries == entries;
         if !kept {
-            self.order = SymbolicSparseColMat::try_new_from_indices(n, n, &entries).ok();
-            self.entries = entries;
+            self.order = SymbolicSparseColMat::try_new_from_indices(n, n, entries).ok();
+            self.entries = entries.to_vec();
         }
         let (symbolic, order) = self.order.as_ref()?;
-        let values: Vec<f64> = values.collect();
-        SparseColMat::new_from_argsort(symbolic.clone(), order, &values).ok()
+        SparseColMat::new_from_argsort(symbolic.clone(), order, values).ok()
     }
 }
 
