@@ -6,7 +6,8 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use clap::Args;
 use rfidbot_logs::{
-    Format, Log, Next, ReadOptions, ReadReport, TimeOrder, read_file, read_file_each, read_file_until,
+    Entry, Format, Log, Next, ReadOptions, ReadReport, TimeOrder, read_file, read_file_each,
+    read_file_entries, read_file_until,
 };
 use rfidbot_msgs::Record;
 
@@ -68,6 +69,18 @@ pub fn read_log_until(
     let (report, format) = read_file_until(path, args.from, options, each).context("cannot read")?;
     say(path, &report, say_skipped);
     Ok((report, format))
+}
+
+/// Reads one log (only `topics`, if given), each record handed to `each` as an entry it
+/// decodes or passes over ([`rfidbot_logs::read_file_entries`]); says nothing (see [`say`]).
+pub fn read_entries(
+    path: &Path,
+    args: &ReadArgs,
+    topics: Option<&'static [&'static str]>,
+    each: impl FnMut(Entry<'_>) -> Next,
+) -> Result<(ReadReport, Format)> {
+    let options = ReadOptions { lenient: args.lenient, topics };
+    read_file_entries(path, args.from, options, each).context("cannot read")
 }
 
 /// What [`read_in_time_order`] read.

@@ -6,6 +6,7 @@ use std::path::Path;
 
 use rfidbot_msgs::Record;
 
+use crate::entry::{Decoder, Entry};
 use crate::text::maybe_gunzip;
 use crate::{
     Log, Next, ReadError, ReadOptions, ReadReport, WriteOptions, WriteReport, carmen, mcap_log, player,
@@ -155,7 +156,24 @@ pub fn read_file_until(
     path: &Path,
     format: Option<Format>,
     options: ReadOptions,
-    mut each: impl FnMut(Record) -> Next,
+    each: impl FnMut(Record) -> Next,
+) -> Result<(ReadReport, Format), ReadError> {
+    let source = path.display().to_string();
+    let mut decoder = Decoder::new(&source, options, each);
+    let (report, format) = read_file_entries(path, format, options, |e| decoder.take(e))?;
+    Ok((decoder.finish(report)?, format))
+}
+
+/// Reads a log file, handing each record to `each` as an [`Entry`] that it decodes or passes
+/// over: in an MCAP file a message is decoded only when `each` asks. A text log is read whole
+/// and parsed (its records come decoded, bad lines counted as [`ReadOptions::lenient`] says),
+/// then handed over record by record. `each` says after each whether it wants more of its
+/// topic, as for [`read_file_until`].
+pub fn read_file_entries(
+    path: &Path,
+    format: Option<Format>,
+    options: ReadOptions,
+    mut each: impl FnMut(Entry<'_>) -> Next,
 ) -> Result<(ReadReport, Format), ReadError> {
     let io = |source| ReadError::Io { path: path.to_owned(), source };
     let source = path.display().to_string();
@@ -176,7 +194,8 @@ pub fn read_file_until(
     if format == Format::Mcap {
         // Decoded as it is read: a run's camera frames need not fit in memory.
         let input = std::io::BufReader::with_capacity(1 << 16, std::io::Cursor::new(head).chain(file));
-        return mcap_log::read_from(&source, input, len, options, &mut each).map(|report| (report, format));
+        return mcap_log::read_entries_from(&source, input, len, options, &mut each)
+            .map(|report| (report, format));
     }
     let mut bytes = head;
     file.read_to_end(&mut bytes).map_err(io)?;
@@ -187,8 +206,10 @@ pub fn read_file_until(
             continue;
         }
         let topic = r.topic.clone();
-        if each(r) == Next::DoneWithTopic {
-            done.push(topic);
+        match each(Entry::decoded(r)) {
+            Next::More => {}
+            Next::DoneWithTopic => done.push(topic),
+            Next::Stop => break,
         }
     }
     Ok((log.report, format))

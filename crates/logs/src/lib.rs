@@ -17,6 +17,7 @@
 //! which [`ReadReport::damage`] describes.
 
 mod carmen;
+mod entry;
 mod error;
 mod format;
 mod log;
@@ -28,9 +29,11 @@ mod text;
 mod time_order;
 mod tum;
 
+pub use entry::Entry;
 pub use error::ReadError;
 pub use format::{
-    Format, McapFile, read_bytes, read_file, read_file_each, read_file_until, write_bytes, write_file,
+    Format, McapFile, read_bytes, read_file, read_file_each, read_file_entries, read_file_until, write_bytes,
+    write_file,
 };
 pub use log::{Log, Next, ReadOptions, ReadReport, WriteOptions, WriteReport, laser_mount};
 pub use mcap_log::{McapRecorder, RecordError, schemas};

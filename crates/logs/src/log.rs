@@ -34,8 +34,8 @@ impl ReadOptions {
     }
 }
 
-/// What the consumer of records handed over one by one ([`crate::read_file_until`]) wants
-/// after each.
+/// What the consumer of records handed over one by one ([`crate::read_file_until`],
+/// [`crate::read_file_entries`]) wants after each.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Next {
     /// The next record.
@@ -44,6 +44,8 @@ pub enum Next {
     /// message not decoded), as a topic not asked for (a command that wanted a run's first
     /// laser mount from /tf need not decode a transform for every odometry reading).
     DoneWithTopic,
+    /// Nothing more: the reading ends here, with what was read so far reported.
+    Stop,
 }
 
 /// What a reader noticed besides the records.

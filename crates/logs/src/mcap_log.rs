@@ -18,6 +18,7 @@ use rfidbot_msgs::{
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+use crate::entry::{Decoder, Entry};
 use crate::{Log, Next, ReadError, ReadOptions, ReadReport};
 
 /// Frame names used in the Foxglove messages.
@@ -464,7 +465,27 @@ fn encode(record: &Record) -> Result<Vec<u8>, serde_json::Error> {
 }
 
 /// Decodes a message of a known schema; `Ok(None)` for schemas rfidbot does not know.
-fn decode(schema: &str, data: &[u8]) -> Result<Option<Message>, String> {
+/// The schemas whose messages rfidbot reads ([`decode`]); the others are passed over.
+const READ_SCHEMAS: [&str; 10] = [
+    "foxglove.LaserScan",
+    "foxglove.PoseInFrame",
+    "foxglove.FrameTransform",
+    "foxglove.CompressedImage",
+    "foxglove.Grid",
+    "rfidbot.TagReads",
+    "rfidbot.RobotState",
+    "rfidbot.VelocityCommand",
+    "rfidbot.GroundTruthTags",
+    "rfidbot.Diagnostics",
+];
+
+/// Whether rfidbot reads messages of `schema`.
+pub(crate) fn reads(schema: &str) -> bool {
+    READ_SCHEMAS.contains(&schema)
+}
+
+/// The message a JSON `data` of `schema` holds (one of [`READ_SCHEMAS`]).
+pub(crate) fn decode(schema: &str, data: &[u8]) -> Result<Message, String> {
     fn json<T: for<'de> Deserialize<'de>>(data: &[u8]) -> Result<T, String> {
         serde_json::from_slice(data).map_err(|e| format!("JSON does not fit the schema: {e}"))
     }
@@ -544,9 +565,9 @@ fn decode(schema: &str, data: &[u8]) -> Result<Option<Message>, String> {
         "rfidbot.VelocityCommand" => Message::VelocityCommand(json::<Own<VelocityCommand>>(data)?.body),
         "rfidbot.GroundTruthTags" => Message::GroundTruthTags(json::<Own<GroundTruthTags>>(data)?.body),
         "rfidbot.Diagnostics" => Message::Diagnostics(json::<Own<Diagnostics>>(data)?.body),
-        _ => return Ok(None),
+        other => return Err(format!("schema {other} is not one rfidbot reads")),
     };
-    Ok(Some(message))
+    Ok(message)
 }
 
 /// Why a record could not be recorded.
@@ -704,6 +725,20 @@ pub(crate) fn read(source: &str, bytes: &[u8], options: ReadOptions) -> Result<L
     Ok(Log { records, report })
 }
 
+/// [`read_entries_from`], each entry decoded and its record handed to `each`: a message that
+/// does not decode is counted ([`ReadOptions::lenient`]) or ends the reading with its error.
+pub(crate) fn read_from(
+    source: &str,
+    input: impl Read,
+    len: u64,
+    options: ReadOptions,
+    each: &mut dyn FnMut(Record) -> Next,
+) -> Result<ReadReport, ReadError> {
+    let mut decoder = Decoder::new(source, options, each);
+    let report = read_entries_from(source, input, len, options, &mut |e| decoder.take(e))?;
+    decoder.finish(report)
+}
+
 /// Fills as much of `buf` from `input` as there is, returning how much that was.
 fn read_up_to(input: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
     let mut filled = 0;
@@ -718,15 +753,15 @@ fn read_up_to(input: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
     Ok(filled)
 }
 
-/// [`read`] from a stream of `len` bytes, decoded as it comes and each record handed to
-/// `each`: a file is never held whole (a robot's run with camera frames is gigabytes, most of
-/// them on topics a command passes over).
-pub(crate) fn read_from(
+/// A stream of `len` bytes read as it comes, each message of a schema rfidbot reads handed
+/// undecoded to `each`: a file is never held whole (a robot's run with camera frames is
+/// gigabytes, most of them on topics a command passes over).
+pub(crate) fn read_entries_from(
     source: &str,
     mut input: impl Read,
     len: u64,
     options: ReadOptions,
-    each: &mut dyn FnMut(Record) -> Next,
+    each: &mut dyn FnMut(Entry<'_>) -> Next,
 ) -> Result<ReadReport, ReadError> {
     let io = |e: std::io::Error| ReadError::Io { path: source.into(), source: e };
     let mut magic = [0u8; 8];
@@ -772,7 +807,7 @@ pub(crate) fn read_from(
         if !options.wants(&message.channel.topic) || done.contains(&message.channel.topic) {
             continue;
         }
-        let topic = message.channel.topic.clone();
+        let topic = &message.channel.topic;
         let Some(schema) = message.channel.schema.as_ref() else {
             report.skip(format!("mcap channel {topic} without a schema"));
             continue;
@@ -781,26 +816,15 @@ pub(crate) fn read_from(
             report.skip(format!("mcap {} messages on {topic}", message.channel.message_encoding));
             continue;
         }
+        if !reads(&schema.name) {
+            report.skip(format!("mcap schema {} on {topic}", schema.name));
+            continue;
+        }
         let time = Time::from_nanos(i64::try_from(message.log_time).unwrap_or(i64::MAX));
-        match decode(&schema.name, &message.data) {
-            Ok(Some(m)) => {
-                if each(Record::new(time, topic, m)) == Next::DoneWithTopic {
-                    done.push(message.channel.topic.clone());
-                }
-            }
-            Ok(None) => report.skip(format!("mcap schema {} on {topic}", schema.name)),
-            Err(e) => {
-                let error = ReadError::Binary {
-                    source_name: source.into(),
-                    place: format!("message {index} on {topic}"),
-                    message: e,
-                };
-                if !options.lenient {
-                    return Err(error);
-                }
-                report.bad += 1;
-                report.first_bad.get_or_insert(error);
-            }
+        match each(Entry::json(time, topic, &schema.name, &message.data, index)) {
+            Next::More => {}
+            Next::DoneWithTopic => done.push(topic.clone()),
+            Next::Stop => break,
         }
     }
     Ok(report)
@@ -956,7 +980,25 @@ mod tests {
             .map(|_| n)
         };
         assert_eq!(read_odom(Next::DoneWithTopic).unwrap(), 1);
+        assert_eq!(read_odom(Next::Stop).unwrap(), 1);
         assert!(read_odom(Next::More).unwrap_err().to_string().contains("message 2 on /odom"));
+        // Handed over undecoded, a message is decoded when asked, now or later, and one never
+        // decoded is never checked.
+        let mut kept = Vec::new();
+        let report =
+            read_entries_from("o.mcap", &bytes[..], bytes.len() as u64, ReadOptions::default(), &mut |e| {
+                kept.push(e.into_owned());
+                Next::More
+            })
+            .unwrap();
+        assert!(report.bad == 0 && report.skipped.is_empty());
+        let [first, second] = <[Entry<'static>; 2]>::try_from(kept).unwrap();
+        assert_eq!((second.time(), second.topic()), (Time::from_nanos(2), topics::ODOM));
+        let odometry = Record { time: Time::from_nanos(1), ..sample()[1].clone() };
+        assert_eq!(first.clone().decode("o.mcap").unwrap(), odometry);
+        assert_eq!(first.decode("o.mcap").unwrap(), odometry);
+        let err = second.decode("o.mcap").unwrap_err().to_string();
+        assert!(err.starts_with("o.mcap: message 2 on /odom: JSON does not fit"), "{err}");
         // The text formats alike, through the one entry point.
         let text = crate::write_bytes(&sample(), crate::Format::Carmen, &Default::default()).unwrap().0;
         let all = crate::read_bytes("x.clf", &text, crate::Format::Carmen, ReadOptions::default()).unwrap();

@@ -4,12 +4,11 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use rfidbot_logs::Next;
 use rfidbot_msgs::{Message, Pose2, Record, Time, topics};
 use rfidbot_slam::eval;
 use rfidbot_slam::{Mapper, MapperOptions};
 
-use crate::input::{ReadArgs, poses_on, read_log_until, read_topics, stamped};
+use crate::input::{ReadArgs, poses_on, read_topics, stamped};
 
 /// Build a map from a log's laser scans and odometry: SLAM with loop closure.
 ///
@@ -208,22 +207,8 @@ impl MapArgs {
         if !(self.every_offset.is_finite() && self.every_offset >= 0.0) {
             bail!("--every-offset must be a number of seconds, 0 or more");
         }
-        // The scans, the odometry, and the laser's mount: the first base_link → laser transform
-        // on /tf (a run's /tf also holds the odometry again, a transform for every /odom
-        // record: not decoded once the mount is found).
-        let mut records = Vec::new();
-        let wanted = Some(&[topics::SCAN, topics::ODOM, topics::TF][..]);
-        read_log_until(&self.log, &self.read, true, wanted, |r| {
-            if r.topic == topics::TF {
-                if rfidbot_logs::laser_mount(std::slice::from_ref(&r)).is_none() {
-                    return Next::More;
-                }
-                records.push(r);
-                return Next::DoneWithTopic;
-            }
-            records.push(r);
-            Next::More
-        })?;
+        // The scans, the odometry at their times, and the laser's mount.
+        let records = super::map_input::read_for_mapping(&self.log, &self.read)?;
         let (laser, mount_source) = laser_mount(self.laser_x, &records);
         let scans = scans_with_odometry(&records);
         drop(records); // the scans have what is needed of them (a long log holds millions)

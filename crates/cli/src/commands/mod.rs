@@ -8,6 +8,7 @@ mod convert;
 mod heatmap;
 mod info;
 mod map;
+mod map_input;
 mod mock;
 mod probe;
 mod run;
