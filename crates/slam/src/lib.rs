@@ -28,6 +28,7 @@
 //! [`eval`] scores trajectories (Kümmerle et al. 2009 relations; ATE against ground truth).
 
 pub mod calibration;
+mod cell_means;
 pub mod distance;
 pub mod eval;
 pub mod graph;

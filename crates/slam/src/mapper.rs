@@ -12,6 +12,7 @@ use rfidbot_gridmap::floor_index;
 use rfidbot_msgs::{LaserScan, Pose2, Time};
 
 use crate::calibration::{OdometryCalibration, SEGMENT_METRES};
+use crate::cell_means::{CellTable, cell_means};
 use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::{LikelihoodField, Segment};
 use crate::local_field::LocalField;
@@ -343,6 +344,8 @@ pub struct Mapper {
     geometries: std::collections::VecDeque<(usize, Arc<ScanGeometry>)>,
     /// The same, of older scans.
     old_geometries: std::collections::VecDeque<(usize, Arc<ScanGeometry>)>,
+    /// Where [`world_map`](Self::world_map) merges the walls' points.
+    cells: CellTable,
     /// The graph's edges by node, for the uncertainty between two poses.
     adjacency: Adjacency,
     /// A closure found in a wide window, waiting for a second to confirm it.
@@ -571,7 +574,10 @@ impl Mapper {
     /// as one point (their mean) per half cell.
     fn world_map(&mut self, nodes: &[usize]) -> (Vec<[f64; 2]>, Vec<Segment>) {
         let geometries: Vec<_> = nodes.iter().map(|&i| self.geometry(i)).collect();
-        self.assemble(nodes, &geometries)
+        let mut cells = std::mem::take(&mut self.cells);
+        let map = self.assemble(nodes, &geometries, Some(&mut cells));
+        self.cells = cells;
+        map
     }
 
     /// [`world_map`](Self::world_map) from scan geometries looked up in `geometries` (each
@@ -591,11 +597,17 @@ impl Mapper {
                     .unwrap_or_else(|| Arc::new(self.scan_geometry(&self.nodes[*i].scan)))
             })
             .collect();
-        self.assemble(nodes, &found)
+        self.assemble(nodes, &found, None)
     }
 
-    /// [`world_map`](Self::world_map) of scans `nodes` whose geometries are `geometries`.
-    fn assemble(&self, nodes: &[usize], geometries: &[Arc<ScanGeometry>]) -> (Vec<[f64; 2]>, Vec<Segment>) {
+    /// [`world_map`](Self::world_map) of scans `nodes` whose geometries are `geometries`, the
+    /// walls' points merged in `cells` ([`cell_means`]).
+    fn assemble(
+        &self,
+        nodes: &[usize],
+        geometries: &[Arc<ScanGeometry>],
+        cells: Option<&mut CellTable>,
+    ) -> (Vec<[f64; 2]>, Vec<Segment>) {
         let half = self.options.resolution / 2.0;
         let mut walls: Vec<[f64; 2]> = Vec::new();
         let mut seen = Vec::new();
@@ -606,25 +618,7 @@ impl Mapper {
             seen.extend(g.seen.iter().map(|(a, b)| (world(a), world(b))));
             walls.extend(g.walls.iter().map(world));
         }
-        // Each half cell's points summed in the order they came, the cells in the order their
-        // first point came (the cell packed into one key).
-        let offset = |v: f64| (floor_index(v / half).clamp(-(1 << 31), (1 << 31) - 1) + (1 << 31)) as u64;
-        let mut cells: foldhash::HashMap<u64, usize> = foldhash::HashMap::default();
-        cells.reserve(walls.len());
-        let mut sums: Vec<(f64, f64, f64)> = Vec::new();
-        for w in &walls {
-            let next = sums.len();
-            let cell = *cells.entry(offset(w[0]) << 32 | offset(w[1])).or_insert(next);
-            if cell == next {
-                sums.push((0.0, 0.0, 0.0));
-            }
-            let s = &mut sums[cell];
-            s.0 += w[0];
-            s.1 += w[1];
-            s.2 += 1.0;
-        }
-        let points = sums.into_iter().map(|(sx, sy, count)| [sx / count, sy / count]).collect();
-        (points, seen)
+        (cell_means(&walls, half, cells), seen)
     }
 
     /// A scan's usable readings as wall segments in the robot frame: consecutive readings less
