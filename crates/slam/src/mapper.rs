@@ -609,8 +609,8 @@ impl Mapper {
         cells: Option<&mut CellTable>,
     ) -> (Vec<[f64; 2]>, Vec<Segment>) {
         let half = self.options.resolution / 2.0;
-        let mut walls: Vec<[f64; 2]> = Vec::new();
-        let mut seen = Vec::new();
+        let mut walls: Vec<[f64; 2]> = Vec::with_capacity(geometries.iter().map(|g| g.walls.len()).sum());
+        let mut seen = Vec::with_capacity(geometries.iter().map(|g| g.seen.len()).sum());
         for (&i, g) in nodes.iter().zip(geometries) {
             let pose = self.nodes[i].pose;
             let (s, c) = pose.theta.sin_cos();
