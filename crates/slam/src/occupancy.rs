@@ -78,33 +78,27 @@ pub fn render(mapper: &Mapper, resolution: f64) -> OccupancyMap {
     let width = ((b.max[0] + 1.0 - origin_x) / r).ceil() as usize;
     let height = ((b.max[1] + 1.0 - origin_y) / r).ceil() as usize;
     let g = GridGeometry { resolution: r, width, height, origin_x, origin_y };
-    let mut logodds = vec![0f32; g.len()];
-    let mut touched = vec![false; g.len()];
+    // A cell no beam touched holds -0.0: adding the updates to it is adding them to 0, and no
+    // sum of them is -0.0 (x + -x is +0.0), so the log-odds tell the cells touched as well.
+    let untouched = (-0.0f32).to_bits();
+    let mut logodds = vec![-0.0f32; g.len()];
     let (l_free, l_occ, l_min, l_max) = (-0.4f32, 0.9f32, -2.0f32, 3.5f32);
     for (from, to, hit) in beams(mapper) {
         let cell = |x: f64, y: f64| g.cell_of(x, y);
         let (Some((x0, y0)), Some((x1, y1))) = (cell(from.x, from.y), cell(to[0], to[1])) else { continue };
         // Free along the beam, up to (not including) its end cell.
         let end = g.index(x1, y1);
-        crate::raster::line_indices(x0, y0, x1, y1, g.width, |i| {
-            if i != end {
-                logodds[i] = (logodds[i] + l_free).max(l_min);
-                touched[i] = true;
-            }
-        });
-        let i = end;
-        touched[i] = true;
-        if hit {
-            logodds[i] = (logodds[i] + l_occ).min(l_max);
-        } else {
+        crate::raster::line_indices_before_end(x0, y0, x1, y1, g.width, |i| {
             logodds[i] = (logodds[i] + l_free).max(l_min);
-        }
+        });
+        let l = &mut logodds[end];
+        *l = if hit { (*l + l_occ).min(l_max) } else { (*l + l_free).max(l_min) };
     }
     let mut map = OccupancyMap::unknown(g);
-    for i in 0..g.len() {
-        if touched[i] {
-            let p = 1.0 - 1.0 / (1.0 + f64::from(logodds[i]).exp());
-            map.cells[i] = (p * 100.0).round() as i8;
+    for (m, &l) in map.cells.iter_mut().zip(&logodds) {
+        if l.to_bits() != untouched {
+            let p = 1.0 - 1.0 / (1.0 + f64::from(l).exp());
+            *m = (p * 100.0).round() as i8;
         }
     }
     map

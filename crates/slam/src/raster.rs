@@ -26,14 +26,43 @@ pub fn line(x0: i64, y0: i64, x1: i64, y1: i64, mut visit: impl FnMut(i64, i64))
 /// [`line()`] on a grid `width` cells wide with both ends on it: `visit` gets each cell's
 /// row-major index. The same cells in the same order, walked along the major axis (a step of
 /// it every cell, of the other where the error says), one branch a cell instead of three.
-pub fn line_indices(x0: usize, y0: usize, x1: usize, y1: usize, width: usize, mut visit: impl FnMut(usize)) {
+#[inline]
+pub fn line_indices(x0: usize, y0: usize, x1: usize, y1: usize, width: usize, visit: impl FnMut(usize)) {
+    walk::<true>(x0, y0, x1, y1, width, visit);
+}
+
+/// [`line_indices`] but for the last cell, `(x1, y1)`'s (none when the ends are one cell): a
+/// beam's cells short of its end.
+#[inline]
+pub fn line_indices_before_end(
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+    width: usize,
+    visit: impl FnMut(usize),
+) {
+    walk::<false>(x0, y0, x1, y1, width, visit);
+}
+
+/// [`line_indices`], the last cell visited if `END`.
+#[inline]
+fn walk<const END: bool>(
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+    width: usize,
+    mut visit: impl FnMut(usize),
+) {
     let (dx, dy) = (x1.abs_diff(x0) as i64, -(y1.abs_diff(y0) as i64));
     let sx: isize = if x0 < x1 { 1 } else { -1 };
     let sy: isize = if y0 < y1 { width as isize } else { -(width as isize) };
     let mut i = (y0 * width + x0) as isize;
     let mut err = dx + dy;
+    let end = i64::from(END);
     if dx >= -dy {
-        for _ in 0..=dx {
+        for _ in 0..dx + end {
             visit(i as usize);
             let e2 = 2 * err;
             err += dy;
@@ -44,7 +73,7 @@ pub fn line_indices(x0: usize, y0: usize, x1: usize, y1: usize, width: usize, mu
             }
         }
     } else {
-        for _ in 0..=-dy {
+        for _ in 0..-dy + end {
             visit(i as usize);
             let e2 = 2 * err;
             err += dx;
@@ -162,7 +191,10 @@ mod tests {
             line(x0 as i64, y0 as i64, x1 as i64, y1 as i64, |x, y| cells.push(y as usize * width + x as usize));
             let mut indices = vec![];
             line_indices(x0, y0, x1, y1, width, |i| indices.push(i));
-            prop_assert_eq!(indices, cells);
+            prop_assert_eq!(&indices, &cells);
+            let mut short = vec![];
+            line_indices_before_end(x0, y0, x1, y1, width, |i| short.push(i));
+            prop_assert_eq!(short, &cells[..cells.len() - 1]);
         }
 
         /// The walk on a part of the grid visits the cells of the whole line that are in it,
