@@ -39,11 +39,7 @@ pub fn read_for_mapping(path: &Path, args: &ReadArgs) -> Result<Vec<Record>> {
                 again = true;
                 return Next::Stop;
             };
-            if rfidbot_logs::laser_mount(std::slice::from_ref(&r)).is_none() {
-                return Next::More;
-            }
-            records.push(r);
-            return Next::DoneWithTopic;
+            return keep_mount(&mut records, r);
         }
         if topic == topics::ODOM {
             let time = e.time();
@@ -56,6 +52,7 @@ pub fn read_for_mapping(path: &Path, args: &ReadArgs) -> Result<Vec<Record>> {
             }
             return Next::More;
         }
+        // A scan (the only topic left).
         let time = e.time();
         let Some(r) = decode(e, false) else {
             again = true;
@@ -83,16 +80,23 @@ pub fn read_for_mapping(path: &Path, args: &ReadArgs) -> Result<Vec<Record>> {
     let mut records = Vec::new();
     read_log_until(path, args, true, wanted, |r| {
         if r.topic == topics::TF {
-            if rfidbot_logs::laser_mount(std::slice::from_ref(&r)).is_none() {
-                return Next::More;
-            }
-            records.push(r);
-            return Next::DoneWithTopic;
+            return keep_mount(&mut records, r);
         }
         records.push(r);
         Next::More
     })?;
     Ok(records)
+}
+
+/// Keeps a /tf record that is the base_link → laser transform, the first of them, and is done
+/// with the topic; passes over the others (a run's /tf also holds the odometry again, a
+/// transform for every /odom record: not decoded once the mount is found).
+fn keep_mount(records: &mut Vec<Record>, r: Record) -> Next {
+    if rfidbot_logs::laser_mount(std::slice::from_ref(&r)).is_none() {
+        return Next::More;
+    }
+    records.push(r);
+    Next::DoneWithTopic
 }
 
 /// Picks, as a log streams by, the odometry records that bracket each laser scan in time: the
