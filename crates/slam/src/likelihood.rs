@@ -292,13 +292,17 @@ impl LikelihoodField {
     pub(crate) fn with_unknown_mask(mut self, rays: &[Segment]) -> (LikelihoodField, Vec<bool>, Vec<u32>) {
         let g = self.geometry;
         let mut seen = vec![false; g.len()];
-        // A ray that passes the grid by (a cropped one's, mostly) marks nothing on it.
-        let near = self.near(g.resolution);
-        for (a, b) in rays {
-            let (lo, hi) = ([a[0].min(b[0]), a[1].min(b[1])], [a[0].max(b[0]), a[1].max(b[1])]);
-            if hi[0] >= near.min[0] && lo[0] <= near.max[0] && hi[1] >= near.min[1] && lo[1] <= near.max[1] {
-                self.see_telling::<false>(&mut seen, *a, *b, |_| {});
-            }
+        if self.whole() {
+            // Each ray marks cells only if both its ends are on the grid.
+            self.see_telling::<false>(&mut seen, rays, |_| {});
+        } else {
+            // A ray that passes a cropped grid by marks nothing on it.
+            let near = self.near(g.resolution);
+            let crossing = rays.iter().filter(|(a, b)| {
+                let (lo, hi) = ([a[0].min(b[0]), a[1].min(b[1])], [a[0].max(b[0]), a[1].max(b[1])]);
+                hi[0] >= near.min[0] && lo[0] <= near.max[0] && hi[1] >= near.min[1] && lo[1] <= near.max[1]
+            });
+            self.see_telling::<false>(&mut seen, crossing, |_| {});
         }
         let unseen: Vec<bool> = seen.iter().map(|s| !s).collect();
         let to_unseen = crate::distance::chamfer(&unseen, g.width, g.height, self.unseen_cap());
@@ -311,27 +315,34 @@ impl LikelihoodField {
         (self, seen, to_unseen)
     }
 
-    /// Marks the cells of the segment `a`–`b` seen (and the endpoint's four neighbours: the
-    /// wall's surface on both sides of the hit), unless an end is off the grid; `newly` is
-    /// told the index of each cell that was not seen before.
-    pub(crate) fn see(&self, seen: &mut [bool], a: [f64; 2], b: [f64; 2], newly: impl FnMut(usize)) {
-        self.see_telling::<true>(seen, a, b, newly);
+    /// Whether the field is the whole grid its rays are located on, not a part of it
+    /// ([`cropped`](Self::cropped)'s).
+    fn whole(&self) -> bool {
+        let e = self.extent.geometry();
+        (self.geometry.width, self.geometry.height) == (e.width, e.height)
+    }
+
+    /// Marks the cells of each segment of `rays` seen (and each end's four neighbours: the
+    /// wall's surface on both sides of the hit), but for the segments with an end off the
+    /// grid; `newly` is told the index of each cell that was not seen before.
+    pub(crate) fn see<'a>(
+        &self,
+        seen: &mut [bool],
+        rays: impl IntoIterator<Item = &'a Segment>,
+        newly: impl FnMut(usize),
+    ) {
+        self.see_telling::<true>(seen, rays, newly);
     }
 
     /// [`see`](Self::see), telling the newly seen cells only if `TELL` (without, each cell is
     /// marked without first being read: most cells a ray crosses were seen by earlier rays).
-    fn see_telling<const TELL: bool>(
+    fn see_telling<'a, const TELL: bool>(
         &self,
         seen: &mut [bool],
-        a: [f64; 2],
-        b: [f64; 2],
+        rays: impl IntoIterator<Item = &'a Segment>,
         mut newly: impl FnMut(usize),
     ) {
-        let (g, located, e) = (self.geometry, &self.extent, self.extent.geometry());
-        let (Some((x0, y0)), Some((x1, y1))) = (located.cell_of(a[0], a[1]), located.cell_of(b[0], b[1]))
-        else {
-            return;
-        };
+        let (g, located) = (self.geometry, &self.extent);
         let mut mark = |i: usize| {
             if !TELL {
                 seen[i] = true;
@@ -340,24 +351,37 @@ impl LikelihoodField {
                 newly(i);
             }
         };
-        // A cell of the whole grid, on this one.
-        let (ox, oy) = (self.offset.0 as i64, self.offset.1 as i64);
-        let here = |x: i64, y: i64| {
-            let (x, y) = (x - ox, y - oy);
-            (x >= 0 && y >= 0 && (x as usize) < g.width && (y as usize) < g.height)
-                .then(|| y as usize * g.width + x as usize)
-        };
-        if (g.width, g.height) == (e.width, e.height) {
-            crate::raster::line_indices(x0, y0, x1, y1, g.width, &mut mark);
-        } else {
-            let (columns, rows) = (ox as usize..ox as usize + g.width, oy as usize..oy as usize + g.height);
-            crate::raster::line_indices_in((x0, y0), (x1, y1), columns, rows, &mut mark);
-        }
-        // The wall's surface on both sides of the hit.
-        let (x1, y1) = (x1 as i64, y1 as i64);
-        for (ex, ey) in [(-1, 0), (1, 0), (0, -1), (0, 1)] {
-            if let Some(i) = here(x1 + ex, y1 + ey) {
-                mark(i);
+        let whole = self.whole();
+        let (ox, oy) = self.offset;
+        let (columns, rows) = (ox..ox + g.width, oy..oy + g.height);
+        // The beams of a scan share their start: its cell is looked up once.
+        let mut start = ([f64::NAN; 2], None);
+        for (a, b) in rays {
+            if a.map(f64::to_bits) != start.0.map(f64::to_bits) {
+                start = (*a, located.cell_of(a[0], a[1]));
+            }
+            let (Some((x0, y0)), Some((x1, y1))) = (start.1, located.cell_of(b[0], b[1])) else {
+                continue;
+            };
+            if whole {
+                crate::raster::line_indices(x0, y0, x1, y1, g.width, &mut mark);
+            } else {
+                crate::raster::line_indices_in((x0, y0), (x1, y1), columns.clone(), rows.clone(), &mut mark);
+            }
+            // The wall's surface on both sides of the hit (a cell of the whole grid, on this one).
+            let (x, y) = (x1 as i64 - ox as i64, y1 as i64 - oy as i64);
+            let (w, h) = (g.width as i64, g.height as i64);
+            if x >= 1 && y >= 1 && x + 1 < w && y + 1 < h {
+                let i = (y * w + x) as usize;
+                for j in [i - 1, i + 1, i - g.width, i + g.width] {
+                    mark(j);
+                }
+            } else {
+                for (x, y) in [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)] {
+                    if x >= 0 && y >= 0 && x < w && y < h {
+                        mark((y * w + x) as usize);
+                    }
+                }
             }
         }
     }

@@ -134,19 +134,17 @@ impl LocalField {
         // A newly seen cell changes how far unseen space is, for cells up to the cap away.
         let reach = (self.fine.unseen_cap() / crate::distance::STEP) as usize;
         let mut seen = std::mem::take(&mut self.seen);
-        for (a, b) in rays {
-            self.fine.see(&mut seen, *a, *b, |i| {
-                let (x, y) = (i % g.width, i / g.width);
-                let (tx0, tx1) = (x.saturating_sub(reach) / TILE, ((x + reach) / TILE).min(tiles_x - 1));
-                let (ty0, ty1) = (y.saturating_sub(reach) / TILE, ((y + reach) / TILE).min(tiles_y - 1));
-                for ty in ty0..=ty1 {
-                    for tx in tx0..=tx1 {
-                        dirty[ty * tiles_x + tx] = true;
-                        unseen_moved[ty * tiles_x + tx] = true;
-                    }
+        self.fine.see(&mut seen, rays, |i| {
+            let (x, y) = (i % g.width, i / g.width);
+            let (tx0, tx1) = (x.saturating_sub(reach) / TILE, ((x + reach) / TILE).min(tiles_x - 1));
+            let (ty0, ty1) = (y.saturating_sub(reach) / TILE, ((y + reach) / TILE).min(tiles_y - 1));
+            for ty in ty0..=ty1 {
+                for tx in tx0..=tx1 {
+                    dirty[ty * tiles_x + tx] = true;
+                    unseen_moved[ty * tiles_x + tx] = true;
                 }
-            });
-        }
+            }
+        });
         self.seen = seen;
         // The distances to unseen space, over each run of neighbouring tiles in a row at once
         // (the margin a tile's window needs is shared by its neighbours'), then the values.
