@@ -1,5 +1,7 @@
 //! Walking the cells of a line (Bresenham), for ray tracing into grids.
 
+use std::hint::select_unpredictable;
+
 /// Calls `visit` for every cell from `(x0, y0)` to `(x1, y1)` inclusive, in order.
 pub fn line(x0: i64, y0: i64, x1: i64, y1: i64, mut visit: impl FnMut(i64, i64)) {
     let (mut x, mut y) = (x0, y0);
@@ -61,27 +63,21 @@ fn walk<const END: bool>(
     let mut i = (y0 * width + x0) as isize;
     let mut err = dx + dy;
     let end = i64::from(END);
+    // Whether the other axis steps varies from cell to cell in no pattern a branch predictor
+    // learns: a conditional move instead of a branch.
     if dx >= -dy {
         for _ in 0..dx + end {
             visit(i as usize);
-            let e2 = 2 * err;
-            err += dy;
-            i += sx;
-            if e2 <= dx {
-                err += dx;
-                i += sy;
-            }
+            let minor = select_unpredictable(2 * err <= dx, (dx, sy), (0, 0));
+            err += dy + minor.0;
+            i += sx + minor.1;
         }
     } else {
         for _ in 0..-dy + end {
             visit(i as usize);
-            let e2 = 2 * err;
-            err += dx;
-            i += sy;
-            if e2 >= dy {
-                err += dy;
-                i += sx;
-            }
+            let minor = select_unpredictable(2 * err >= dy, (dy, sx), (0, 0));
+            err += dx + minor.0;
+            i += sy + minor.1;
         }
     }
 }
@@ -157,23 +153,20 @@ pub fn line_indices_in(
     // The error after `from` steps, as the walk of `line_indices` keeps it.
     let m = taken(from);
     let mut err = if x_major { a * (1 + m) - b * (from + 1) } else { a * (from + 1) - b * (1 + m) };
-    for _ in from..to {
-        visit(i as usize);
-        let e2 = 2 * err;
-        if x_major {
-            err -= b;
-            i += step_x;
-            if e2 <= a {
-                err += a;
-                i += step_y;
-            }
-        } else {
-            err += a;
-            i += step_y;
-            if e2 >= -b {
-                err -= b;
-                i += step_x;
-            }
+    // As in `walk`, the other axis's step a conditional move.
+    if x_major {
+        for _ in from..to {
+            visit(i as usize);
+            let minor = select_unpredictable(2 * err <= a, (a, step_y), (0, 0));
+            err += minor.0 - b;
+            i += step_x + minor.1;
+        }
+    } else {
+        for _ in from..to {
+            visit(i as usize);
+            let minor = select_unpredictable(2 * err >= -b, (-b, step_x), (0, 0));
+            err += a + minor.0;
+            i += step_y + minor.1;
         }
     }
 }
