@@ -27,6 +27,7 @@
 //! [`occupancy`] renders the final map; [`quantize`] is the 2009 report's AutoQuantize;
 //! [`eval`] scores trajectories (Kümmerle et al. 2009 relations; ATE against ground truth).
 
+mod beams;
 pub mod calibration;
 mod cell_means;
 pub mod distance;

@@ -11,6 +11,7 @@ use std::sync::Arc;
 use rfidbot_gridmap::floor_index;
 use rfidbot_msgs::{LaserScan, Pose2, Time};
 
+use crate::beams::{BeamDirections, LaserFrame};
 use crate::calibration::{OdometryCalibration, SEGMENT_METRES};
 use crate::cell_means::{CellTable, cell_means};
 use crate::graph::{Edge, diagonal, in_frame, optimize};
@@ -346,6 +347,8 @@ pub struct Mapper {
     old_geometries: std::collections::VecDeque<(usize, Arc<ScanGeometry>)>,
     /// Where [`world_map`](Self::world_map) merges the walls' points.
     cells: CellTable,
+    /// The directions of the latest scan's beams.
+    beams: BeamDirections,
     /// The graph's edges by node, for the uncertainty between two poses.
     adjacency: Adjacency,
     /// A closure found in a wide window, waiting for a second to confirm it.
@@ -439,19 +442,19 @@ impl Mapper {
         let mut cells = foldhash::HashMap::default();
         // Per cell: the sums of x and y, and the count.
         let mut sums: Vec<(f64, f64, f64)> = Vec::new();
+        let (laser, directions) = (LaserFrame::new(&o.laser), self.beams.of_scan(scan));
         for (i, &r) in scan.ranges.iter().enumerate() {
             if !usable[i] {
                 continue;
             }
-            let (r, angle) = (f64::from(r), scan.angle(i));
-            let p = o.laser.compose(&Pose2::new(r * angle.cos(), r * angle.sin(), 0.0));
-            let key = (floor_index(p.x / o.resolution), floor_index(p.y / o.resolution));
+            let [x, y] = laser.point(f64::from(r), directions[i]);
+            let key = (floor_index(x / o.resolution), floor_index(y / o.resolution));
             let j = *cells.entry(key).or_insert_with(|| {
                 sums.push((0.0, 0.0, 0.0));
                 sums.len() - 1
             });
             let s = &mut sums[j];
-            *s = (s.0 + p.x, s.1 + p.y, s.2 + 1.0);
+            *s = (s.0 + x, s.1 + y, s.2 + 1.0);
         }
         // Every scan's points are kept to the end: collected into a vector of their own size.
         sums.iter().map(|&(x, y, n)| [x / n, y / n]).collect()
@@ -505,10 +508,24 @@ impl Mapper {
         let shadow = 3.0 * o.sigma;
         let half = o.resolution / 2.0;
         let laser = o.laser;
-        let mut seen = Vec::new();
         let usable = self.usable(scan);
         let nothing_within = f64::from(scan.range_max).min(o.max_range) * (1.0 - 2.0 * o.range_margin);
         let step = ray_step(scan.angle_increment, o.resolution);
+        let (frame, directions) = (LaserFrame::new(&laser), self.beams.of_scan(scan));
+        // Each wall segment with the half cells it is sampled in.
+        let segments: Vec<(Segment, f64, usize)> = self
+            .wall_segments(scan, &usable)
+            .into_iter()
+            .map(|(a, b)| {
+                let length = (b[0] - a[0]).hypot(b[1] - a[1]);
+                ((a, b), length, (length / half).ceil().max(1.0) as usize)
+            })
+            .collect();
+        // Allocated at their final size (grown a push at a time, their copying was a tenth of
+        // the work).
+        let samples: usize = segments.iter().map(|(_, _, steps)| steps + 1).sum();
+        let mut seen = Vec::with_capacity(scan.ranges.len().div_ceil(step) + segments.len() + samples);
+        let mut walls = Vec::with_capacity(samples);
         for (i, &r) in scan.ranges.iter().enumerate().step_by(step) {
             let length = if usable[i] {
                 f64::from(r)
@@ -517,15 +534,11 @@ impl Mapper {
             } else {
                 continue;
             };
-            let a = scan.angle(i);
-            let end = laser.compose(&Pose2::new(length * a.cos(), length * a.sin(), 0.0));
-            seen.push(([laser.x, laser.y], [end.x, end.y]));
+            seen.push(([laser.x, laser.y], frame.point(length, directions[i])));
         }
-        let mut walls = Vec::new();
-        for (a, b) in self.wall_segments(scan, &usable) {
+        for ((a, b), length, steps) in segments {
             seen.push((a, b));
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-            let length = dx.hypot(dy);
             // Away from the laser: along the normal, or the beam for a lone reading.
             let (mut nx, mut ny) = if length > 1e-9 {
                 (-dy / length, dx / length)
@@ -537,7 +550,6 @@ impl Mapper {
             if nx * (a[0] - laser.x) + ny * (a[1] - laser.y) < 0.0 {
                 (nx, ny) = (-nx, -ny);
             }
-            let steps = (length / half).ceil().max(1.0) as usize;
             for i in 0..=steps {
                 let t = i as f64 / steps as f64;
                 let p = [a[0] + t * dx, a[1] + t * dy];
@@ -632,16 +644,13 @@ impl Mapper {
         let o = &self.options;
         let straight = if scan.angle_increment.abs() >= WIDE_BEAMS { o.wall_gap_straight } else { 0.0 };
         // The usable readings in beam order: their beam and endpoint.
+        let (laser, directions) = (LaserFrame::new(&o.laser), self.beams.of_scan(scan));
         let hits: Vec<(usize, [f64; 2])> = scan
             .ranges
             .iter()
             .enumerate()
             .filter(|&(i, _)| usable[i])
-            .map(|(i, &r)| {
-                let (rr, a) = (f64::from(r), scan.angle(i));
-                let q = o.laser.compose(&Pose2::new(rr * a.cos(), rr * a.sin(), 0.0));
-                (i, [q.x, q.y])
-            })
+            .map(|(i, &r)| (i, laser.point(f64::from(r), directions[i])))
             .collect();
         // Whether hits `a` and `b` (consecutive beams) are joined.
         let adjacent = |a: usize, b: usize| hits[a].0 + 1 == hits[b].0;
@@ -727,6 +736,9 @@ impl Mapper {
 
     /// Adds a scan taken at `time` with the odometry pose `odom`.
     pub fn add(&mut self, time: Time, odom: Pose2, scan: &LaserScan) {
+        if !self.beams.fits(scan) {
+            self.beams = BeamDirections::of(scan);
+        }
         let points = self.scan_points(scan);
         self.stats.scans += 1;
         let finite = |p: &Pose2| p.x.is_finite() && p.y.is_finite() && p.theta.is_finite();
