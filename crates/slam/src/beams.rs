@@ -5,11 +5,19 @@ use std::borrow::Cow;
 
 use rfidbot_msgs::{LaserScan, Pose2};
 
+/// How a scan's beams are laid out: the first one's angle and the step between them (their
+/// bits), and their count.
+pub(crate) type Layout = (u64, u64, usize);
+
+/// `scan`'s [`Layout`].
+pub(crate) fn layout(scan: &LaserScan) -> Layout {
+    (scan.angle_min.to_bits(), scan.angle_increment.to_bits(), scan.ranges.len())
+}
+
 /// The cosine and sine of the angle of each beam of scans laid out alike.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct BeamDirections {
-    /// The first beam's angle and the step between beams (their bits).
-    layout: (u64, u64),
+    layout: Layout,
     directions: Vec<[f64; 2]>,
 }
 
@@ -27,7 +35,12 @@ impl BeamDirections {
 
     /// Whether `scan`'s beams are these.
     pub fn fits(&self, scan: &LaserScan) -> bool {
-        self.layout == layout(scan) && self.directions.len() == scan.ranges.len()
+        self.layout == layout(scan)
+    }
+
+    /// Beam by beam.
+    pub fn directions(&self) -> &[[f64; 2]] {
+        &self.directions
     }
 
     /// `scan`'s beam directions: these when they fit it, worked out otherwise.
@@ -40,11 +53,7 @@ impl BeamDirections {
     }
 }
 
-fn layout(scan: &LaserScan) -> (u64, u64) {
-    (scan.angle_min.to_bits(), scan.angle_increment.to_bits())
-}
-
-/// A laser's pose on the robot, its sine and cosine worked out once.
+/// A laser's pose (on the robot, or in the world), its sine and cosine worked out once.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct LaserFrame {
     x: f64,
@@ -59,8 +68,8 @@ impl LaserFrame {
         LaserFrame { x: laser.x, y: laser.y, sin, cos }
     }
 
-    /// The point `range` metres along the beam of direction `[cos, sin]`, on the robot:
-    /// exactly where `laser.compose(&Pose2::new(range * cos, range * sin, 0.0))` puts it.
+    /// The point `range` metres along the beam of direction `[cos, sin]`, in the frame the
+    /// laser's pose is in: exactly where `laser.compose(&Pose2::new(range * cos, range * sin, 0.0))` puts it.
     #[inline]
     pub fn point(&self, range: f64, [cos, sin]: [f64; 2]) -> [f64; 2] {
         let (x, y) = (range * cos, range * sin);

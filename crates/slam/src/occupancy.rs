@@ -7,11 +7,9 @@ use std::rc::Rc;
 use rfidbot_gridmap::{GridGeometry, OccupancyMap};
 use rfidbot_msgs::Pose2;
 
+use crate::beams::{BeamDirections, LaserFrame, Layout, layout};
 use crate::likelihood::Bounds;
 use crate::mapper::Mapper;
-
-/// A laser's geometry: its first angle and step (their bits) and its count of beams.
-type Geometry = (u64, u64, usize);
 
 /// Every beam of the mapper's scans at their poses: the laser's pose, the beam's end, and
 /// whether it ended on a wall (a no-return beam clears space out to the usable range).
@@ -20,26 +18,16 @@ type Geometry = (u64, u64, usize);
 /// laser's geometry (a log's scans nearly always do), and each scan's turn once for its beams.
 fn beams(mapper: &Mapper) -> impl Iterator<Item = (Pose2, [f64; 2], bool)> + '_ {
     let o = mapper.options();
-    let mut directions: HashMap<Geometry, Rc<[(f64, f64)]>> = HashMap::new();
+    let mut directions: HashMap<Layout, Rc<BeamDirections>> = HashMap::new();
     mapper.nodes().iter().flat_map(move |n| {
         let scan = &n.scan;
-        let key = (scan.angle_min.to_bits(), scan.angle_increment.to_bits(), scan.ranges.len());
-        let along = directions
-            .entry(key)
-            .or_insert_with(|| {
-                (0..scan.ranges.len())
-                    .map(|i| {
-                        let a = scan.angle(i);
-                        (a.cos(), a.sin())
-                    })
-                    .collect()
-            })
-            .clone();
+        let along =
+            directions.entry(layout(scan)).or_insert_with(|| Rc::new(BeamDirections::of(scan))).clone();
         let laser = n.pose.compose(&o.laser);
-        let (s, c) = laser.theta.sin_cos();
+        let frame = LaserFrame::new(&laser);
         let limit = f64::from(scan.range_max) - 1e-3;
         (0..scan.ranges.len()).filter_map(move |i| {
-            let (range, (cos_a, sin_a)) = (scan.ranges[i], along[i]);
+            let range = scan.ranges[i];
             let rr = f64::from(range);
             let valid = scan.is_valid(range) && rr >= o.min_range;
             let hit = valid && rr <= o.max_range && rr < limit;
@@ -50,9 +38,7 @@ fn beams(mapper: &Mapper) -> impl Iterator<Item = (Pose2, [f64; 2], bool)> + '_ 
             } else {
                 return None;
             };
-            // `laser.compose(&Pose2::new(length * cos_a, length * sin_a, 0.0))`, its position.
-            let (x, y) = (length * cos_a, length * sin_a);
-            Some((laser, [laser.x + c * x - s * y, laser.y + s * x + c * y], hit))
+            Some((laser, frame.point(length, along.directions()[i]), hit))
         })
     })
 }
