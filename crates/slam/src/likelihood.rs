@@ -322,7 +322,7 @@ impl LikelihoodField {
         (self.geometry.width, self.geometry.height) == (e.width, e.height)
     }
 
-    /// Marks the cells of each segment of `rays` seen (and each end's four neighbours: the
+    /// Marks the cells of each segment of `rays` seen (and its far end's four neighbours: the
     /// wall's surface on both sides of the hit), but for the segments with an end off the
     /// grid; `newly` is told the index of each cell that was not seen before.
     pub(crate) fn see<'a>(
