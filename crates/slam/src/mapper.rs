@@ -521,8 +521,8 @@ impl Mapper {
                 ((a, b), length, (length / half).ceil().max(1.0) as usize)
             })
             .collect();
-        // Allocated at their final size (grown a push at a time, their copying was a tenth of
-        // the work).
+        // Allocated at their final size (grown a push at a time, their reallocations and
+        // copying were a third of the work).
         let samples: usize = segments.iter().map(|(_, _, steps)| steps + 1).sum();
         let mut seen = Vec::with_capacity(scan.ranges.len().div_ceil(step) + segments.len() + samples);
         let mut walls = Vec::with_capacity(samples);
