@@ -63,13 +63,15 @@ pub(crate) struct LaserFrame {
 }
 
 impl LaserFrame {
+    /// The frame of a laser at `laser`.
     pub fn new(laser: &Pose2) -> LaserFrame {
         let (sin, cos) = laser.theta.sin_cos();
         LaserFrame { x: laser.x, y: laser.y, sin, cos }
     }
 
     /// The point `range` metres along the beam of direction `[cos, sin]`, in the frame the
-    /// laser's pose is in: exactly where `laser.compose(&Pose2::new(range * cos, range * sin, 0.0))` puts it.
+    /// laser's pose is in: exactly where
+    /// `laser.compose(&Pose2::new(range * cos, range * sin, 0.0))` puts it.
     #[inline]
     pub fn point(&self, range: f64, [cos, sin]: [f64; 2]) -> [f64; 2] {
         let (x, y) = (range * cos, range * sin);
