@@ -251,6 +251,9 @@ pub struct MapperStats {
     pub scans: usize,
     /// Scans whose local match was poor and that kept the odometry prediction.
     pub weak_matches: usize,
+    /// Scans with too few points to match (or before there was a map to match against): the
+    /// odometry's prediction alone.
+    pub unmeasured: usize,
     /// Loop closures accepted.
     pub loops_accepted: usize,
     /// Loop candidates tried and rejected.
@@ -762,7 +765,8 @@ impl Mapper {
         // corrupt message), predicts no motion; the next interval is measured from here.
         let mut delta = prev.odom.between(&odom);
         let mut odom = odom;
-        if !finite(&odom) || !finite(&delta) || delta.x.hypot(delta.y) > self.options.odometry_jump {
+        let jumped = !finite(&odom) || !finite(&delta) || delta.x.hypot(delta.y) > self.options.odometry_jump;
+        if jumped {
             self.stats.odometry_jumps += 1;
             delta = Pose2::default();
             odom = prev.odom;
@@ -773,7 +777,14 @@ impl Mapper {
         let o = self.options.clone();
         let k = self.nodes.len();
         let mut pose = guess;
-        let mut info = diagonal(25.0, 25.0, 100.0); // odometry-only: a few decimetres, a few degrees
+        // An interval the scan cannot measure (too few points, no map yet) is the odometry's
+        // alone, held as surely as the odometry model says: the odometry's share of a matched
+        // interval's information. (A fixed hold of a few decimetres and degrees had let the
+        // graph bend a stretch the laser saw nothing of, `seed-test3`'s glass walkway, wherever
+        // the closures there pulled it: 0.13 m along it on every lap.) Where the odometry
+        // jumped, its "no motion" is a guess: held loosely.
+        let loose = diagonal(25.0, 25.0, 100.0);
+        let mut info = if jumped { loose } else { floored(&odometry_information(&delta)) };
         let mut pinned = (false, false);
         // Whether the match pins the turn well enough for the calibration's segment (below).
         let mut turn_on_segment = false;
@@ -896,10 +907,13 @@ impl Mapper {
                 // claims.
                 turn_on_segment = !recovered && h_match[(2, 2)] >= 4.0 * segment_turn_information();
             } else {
+                // The scan fits poorly, or contradicts the prediction: the odometry may have
+                // slipped. A few decimetres, a few degrees.
+                info = loose;
                 self.stats.weak_matches += 1;
             }
         } else {
-            self.stats.weak_matches += 1;
+            self.stats.unmeasured += 1;
         }
         let measured = self.nodes[k - 1].pose.between(&pose);
         let turn_measured = pinned.1

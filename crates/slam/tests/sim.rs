@@ -240,12 +240,14 @@ fn short_intervals_are_matched_without_the_search() {
 /// the grid's axes did enough matches pass, and the same run turned 7° or 30° learnt no drift
 /// at all. Now the bar is the odometry's over a segment (for a turn it could have made there).
 /// Turned 30°, fewer matches pass even that (a match's Hessian is larger where the walls lie
-/// along the grid): after two laps a third of the drift is learnt (all of it over six), which
-/// is what the last bound holds.
+/// along the grid): after two laps a quarter of the drift is learnt (−0.0010 rad/m; all of it
+/// over six), which is what the last bound holds (a third, −0.0013, while the intervals the
+/// laser could not measure were held only by decimetres: the graph, and so the local maps,
+/// came out a little different).
 #[test]
 fn the_drift_is_learnt_whichever_way_the_building_lies_on_the_grid() {
     let laps = laps_of_seed_test3(2);
-    for (degrees, within) in [(0.0, 0.0015), (7.0, 0.0015), (30.0, 0.003)] {
+    for (degrees, within) in [(0.0, 0.0015), (7.0, 0.0015), (30.0, 0.0032)] {
         let turned = Pose2::new(0.0, 0.0, f64::to_radians(degrees));
         let (mapper, _, _) = map_odometry(&laps, 1, false, |_, p| turned.compose(&p));
         let (_, drift) = mapper.calibration().turn();
@@ -501,4 +503,25 @@ fn a_corridor_a_scan_a_second_does_not_teach_the_distance_calibration_its_own_pr
     let learnt = mapper.calibration().scale();
     println!("hall-ring, a scan every second: distance ×{learnt:.4} learnt, ×{true_scale:.4} true");
     assert!((learnt - true_scale).abs() < 0.01, "×{learnt:.4} learnt, ×{true_scale:.4} true");
+}
+
+/// `seed-test3`'s north corridor is 9 m of glass both sides, which the laser sees through: in
+/// the middle of it a scan has too few points to match, and its interval is the odometry's
+/// alone. Held there as surely as the odometry model says (the odometry's share of a matched
+/// interval), the stretch stays where the odometry puts it between the walls at either end; held
+/// by a few decimetres a scan, the closures pulled it along the corridor: 0.13 m on every lap
+/// of the six (`rfidbot map`: ATE RMSE 0.043 → 0.024 m on seed 1, max 0.141 → 0.076 m). Two
+/// laps here: 0.031 m, max 0.098 m before; 0.022 m, max 0.075 m now.
+#[test]
+fn a_stretch_the_laser_cannot_see_is_held_by_the_odometry() {
+    let laps = laps_of_seed_test3(2);
+    let (mapper, truth, odo) = map(&laps);
+    let (slam, _) = errors(&mapper, &truth, &odo);
+    let stats = mapper.stats();
+    println!(
+        "seed-test3, two laps: ATE {:.4} m, max {:.4} m; {} scans too sparse to match, {} weak matches",
+        slam.rmse, slam.max, stats.unmeasured, stats.weak_matches
+    );
+    assert!(stats.unmeasured > 50, "{stats:?}");
+    assert!(slam.rmse < 0.027 && slam.max < 0.087, "ATE {:.4} m, max {:.4} m", slam.rmse, slam.max);
 }
