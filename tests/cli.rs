@@ -399,6 +399,14 @@ fn sim_with_the_sick_records_its_beams_and_rate_and_maps() {
     let map = dir.path().join("map");
     let (out, _) = ok(&["map", &log, "-o", map.to_str().unwrap(), "-q"]);
     assert!(out.contains("mapped 101 scans") && out.contains("0 weak matches"), "{out}");
+    assert!(out.contains(" 0 scans with too few points") && !out.contains("warning"), "{out}");
+    // A range the walls lie beyond: every scan is the odometry's alone, and the summary says so.
+    let (out, _) = ok(&["map", &log, "-o", map.to_str().unwrap(), "-q", "--max-range", "0.3"]);
+    assert!(
+        out.contains("warning: 100 of 101 scans (99 %) had too few points to match")
+            && out.contains("--max-range 0.3 m"),
+        "{out}"
+    );
 }
 
 #[test]

@@ -332,6 +332,15 @@ impl MapArgs {
                 mapper.options().odometry_jump
             );
         }
+        if s.unmeasured * 10 > s.scans {
+            println!(
+                "warning: {} of {} scans ({:.0} %) had too few points to match and were placed by the odometry alone: the laser sees little here (open space, glass), or --max-range {} m is too short for the building",
+                s.unmeasured,
+                s.scans,
+                100.0 * s.unmeasured as f64 / s.scans.max(1) as f64,
+                mapper.options().max_range
+            );
+        }
         if mapper.options().final_closures {
             println!(
                 "final search against {} submaps: {} closures accepted, {} rejected",
