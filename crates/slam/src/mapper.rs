@@ -783,8 +783,9 @@ impl Mapper {
         // graph bend a stretch the laser saw nothing of, `seed-test3`'s glass walkway, wherever
         // the closures there pulled it: 0.13 m along it on every lap.) Where the odometry
         // jumped, its "no motion" is a guess: held loosely.
+        let nominal = odometry_information(&delta);
         let loose = diagonal(25.0, 25.0, 100.0);
-        let mut info = if jumped { loose } else { floored(&odometry_information(&delta)) };
+        let mut info = if jumped { loose } else { floored(&nominal) };
         let mut pinned = (false, false);
         // Whether the match pins the turn well enough for the calibration's segment (below).
         let mut turn_on_segment = false;
@@ -793,7 +794,6 @@ impl Mapper {
             let window = o.window.widened(&delta);
             let local = self.local.as_ref().expect("just built");
             let (field, coarse) = (&local.field.fine, &local.field.coarse);
-            let nominal = odometry_information(&delta);
             // The chain's edge holds the odometry by the model (an interval's error says little
             // of how errors add up over many: a calibrated odometry's are alike from one to the
             // next); the match is refined against it as surely as it has proved to predict.
@@ -920,7 +920,7 @@ impl Mapper {
             || (turn_on_segment
                 && (measured.theta - delta.theta).abs() <= 3.0 / segment_turn_information().sqrt());
         self.calibration.observe(&delta, &measured, pinned.0, turn_measured);
-        self.odometry_noise.observe(&predicted, &measured, &odometry_information(&delta), pinned.0, pinned.1);
+        self.odometry_noise.observe(&predicted, &measured, &nominal, pinned.0, pinned.1);
         self.push_edge(Edge { from: k - 1, to: k, measurement: measured, information: info, robust: false });
         let travel = self.nodes[k - 1].travel + delta.x.hypot(delta.y) + 0.2 * delta.theta.abs();
         self.nodes.push(Node { time, pose, odom, points, scan: scan.clone(), travel, matched });
