@@ -17,7 +17,7 @@ use crate::cell_means::{CellTable, cell_means};
 use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::{LikelihoodField, Segment};
 use crate::local_field::LocalField;
-use crate::matcher::{Window, correlative, hessian, refine, weak_prior};
+use crate::matcher::{FULL_COVERAGE, Window, correlative, coverage, hessian, refine, weak_prior};
 use crate::odometry_noise::OdometryNoise;
 use crate::uncertainty::{Adjacency, Drift};
 
@@ -890,8 +890,17 @@ impl Mapper {
                 let (ux, uy) = if dist > 1e-6 { (delta.x / dist, delta.y / dist) } else { (0.0, 0.0) };
                 let u = nalgebra::Vector3::new(c * ux - s * uy, s * ux + c * uy, 0.0);
                 let told = m.spread.along(u[1].atan2(u[0])) <= PINNED_SPREAD * coarse.geometry.resolution;
+                // Nor where less of the scan than FULL_COVERAGE lay on known space: there the
+                // score favours poses that put more of it there, and the match is drawn back
+                // towards the map (a scan every 3 s in hall-ring's corridors, a URG seeing 5.6 m:
+                // the calibration learnt distance ×0.962–0.986 where the truth is ×0.990, and
+                // 40 m of the hall, crossed on the odometry alone, came out up to a metre short).
                 pinned = (
-                    !recovered && dist > 1e-6 && told && u.dot(&(h_match * u)) >= 4.0 * nominal[(0, 0)],
+                    !recovered
+                        && dist > 1e-6
+                        && told
+                        && u.dot(&(h_match * u)) >= 4.0 * nominal[(0, 0)]
+                        && coverage(field, &points, m.pose) >= FULL_COVERAGE,
                     !recovered && h_match[(2, 2)] >= 4.0 * nominal[(2, 2)],
                 );
                 // The calibration sums a segment's intervals, whose measured turns add up to

@@ -106,13 +106,19 @@ fn known_sum(field: &LikelihoodField, points: impl Iterator<Item = [f64; 2]>) ->
     })
 }
 
+/// The share of a scan on known space from which its score is the plain mean of its known
+/// values; below it the mean is scaled down in proportion, so that a pose fitting a few points
+/// well does not beat one fitting many. That scaling favours poses that put more of the scan on
+/// known space: a match below it is drawn towards the map.
+pub const FULL_COVERAGE: f64 = 0.5;
+
 /// The score of known values: their mean, scaled down when few points fall on known space.
 fn mean_known(sum: f64, known: usize, total: usize) -> f64 {
     if known == 0 || total == 0 {
         return 0.0;
     }
     let coverage = known as f64 / total as f64;
-    sum / known as f64 * coverage.min(0.5) * 2.0
+    sum / known as f64 * coverage.min(FULL_COVERAGE) / FULL_COVERAGE
 }
 
 /// The mean field value of `points` (robot frame) at `pose`, over the points on known space,

@@ -505,6 +505,28 @@ fn a_corridor_a_scan_a_second_does_not_teach_the_distance_calibration_its_own_pr
     assert!((learnt - true_scale).abs() < 0.01, "×{learnt:.4} learnt, ×{true_scale:.4} true");
 }
 
+/// A scan every 3 s through hall-ring's corridors with the URG's 5.6 m: each scan sees mostly
+/// what the map has not, and where less than half of it lies on known space the match is drawn
+/// back towards the map. Those intervals do not teach the distance calibration; taught by
+/// them it learnt ×0.962–0.986 where the truth is ×0.990 (`rfidbot map --every 3`, seeds
+/// 1–8), and every stretch the odometry alone measured (the hall's 40 m) came out short. Two
+/// laps here: ×0.9702 learnt before, ×0.9856 now, ×0.9893 true.
+#[test]
+fn a_scan_mostly_beyond_the_map_does_not_teach_the_distance_calibration() {
+    let records = run_world("hall-ring", 1600.0);
+    let (mapper, truth, odo) = map_with(&records, 30, false);
+    let length = |p: &[Stamped]| p.windows(2).map(|w| (w[1].1 - w[0].1).hypot(w[1].2 - w[0].2)).sum::<f64>();
+    let true_scale = length(&truth) / length(&odo);
+    let c = mapper.calibration();
+    let learnt = c.scale();
+    println!(
+        "hall-ring, a scan every 3 s: distance ×{learnt:.4} learnt from {:.1} m, ×{true_scale:.4} true",
+        c.metres_learnt()
+    );
+    assert!(c.metres_learnt() > 5.0, "learnt from {:.1} m only", c.metres_learnt());
+    assert!((learnt - true_scale).abs() < 0.006, "×{learnt:.4} learnt, ×{true_scale:.4} true");
+}
+
 /// `seed-test3`'s north corridor is 9 m of glass both sides, which the laser sees through: in
 /// the middle of it a scan has too few points to match, and its interval is the odometry's
 /// alone. Held there as surely as the odometry model says (the odometry's share of a matched
