@@ -496,13 +496,21 @@ fn the_last_pass_leaves_corridor_scans_where_the_odometry_holds_them() {
 /// from itself and wandered (here ×1.028 where the truth is ×0.991).
 #[test]
 fn a_corridor_a_scan_a_second_does_not_teach_the_distance_calibration_its_own_prediction() {
-    let records = run_world("hall-ring", 600.0);
-    let (mapper, truth, odo) = map_with(&records, 10, false);
-    let length = |p: &[Stamped]| p.windows(2).map(|w| (w[1].1 - w[0].1).hypot(w[1].2 - w[0].2)).sum::<f64>();
-    let true_scale = length(&truth) / length(&odo);
-    let learnt = mapper.calibration().scale();
-    println!("hall-ring, a scan every second: distance ×{learnt:.4} learnt, ×{true_scale:.4} true");
+    let (learnt, true_scale, metres) = hall_ring_distance_scale(600.0, 10);
+    println!(
+        "hall-ring, a scan every second: distance ×{learnt:.4} learnt from {metres:.1} m, ×{true_scale:.4} true"
+    );
     assert!((learnt - true_scale).abs() < 0.01, "×{learnt:.4} learnt, ×{true_scale:.4} true");
+}
+
+/// The distance scale learnt from `seconds` of hall-ring mapped with every `every`th scan,
+/// the true one (the true path's length over the odometry's), and the metres it was learnt from.
+fn hall_ring_distance_scale(seconds: f64, every: usize) -> (f64, f64, f64) {
+    let records = run_world("hall-ring", seconds);
+    let (mapper, truth, odo) = map_with(&records, every, false);
+    let length = |p: &[Stamped]| p.windows(2).map(|w| (w[1].1 - w[0].1).hypot(w[1].2 - w[0].2)).sum::<f64>();
+    let c = mapper.calibration();
+    (c.scale(), length(&truth) / length(&odo), c.metres_learnt())
 }
 
 /// A scan every 3 s through hall-ring's corridors with the URG's 5.6 m: each scan sees mostly
@@ -513,17 +521,11 @@ fn a_corridor_a_scan_a_second_does_not_teach_the_distance_calibration_its_own_pr
 /// laps here: ×0.9702 learnt before, ×0.9856 now, ×0.9893 true.
 #[test]
 fn a_scan_mostly_beyond_the_map_does_not_teach_the_distance_calibration() {
-    let records = run_world("hall-ring", 1600.0);
-    let (mapper, truth, odo) = map_with(&records, 30, false);
-    let length = |p: &[Stamped]| p.windows(2).map(|w| (w[1].1 - w[0].1).hypot(w[1].2 - w[0].2)).sum::<f64>();
-    let true_scale = length(&truth) / length(&odo);
-    let c = mapper.calibration();
-    let learnt = c.scale();
+    let (learnt, true_scale, metres) = hall_ring_distance_scale(1600.0, 30);
     println!(
-        "hall-ring, a scan every 3 s: distance ×{learnt:.4} learnt from {:.1} m, ×{true_scale:.4} true",
-        c.metres_learnt()
+        "hall-ring, a scan every 3 s: distance ×{learnt:.4} learnt from {metres:.1} m, ×{true_scale:.4} true"
     );
-    assert!(c.metres_learnt() > 5.0, "learnt from {:.1} m only", c.metres_learnt());
+    assert!(metres > 5.0, "learnt from {metres:.1} m only");
     assert!((learnt - true_scale).abs() < 0.006, "×{learnt:.4} learnt, ×{true_scale:.4} true");
 }
 
