@@ -891,10 +891,11 @@ impl Mapper {
                 let u = nalgebra::Vector3::new(c * ux - s * uy, s * ux + c * uy, 0.0);
                 let told = m.spread.along(u[1].atan2(u[0])) <= PINNED_SPREAD * coarse.geometry.resolution;
                 // Nor where less of the scan than FULL_COVERAGE lay on known space: there the
-                // score favours poses that put more of it there, and the match is drawn back
-                // towards the map (a scan every 3 s in hall-ring's corridors, a URG seeing 5.6 m:
-                // the calibration learnt distance ×0.962–0.986 where the truth is ×0.990, and
-                // 40 m of the hall, crossed on the odometry alone, came out up to a metre short).
+                // score favours poses that put more of it there, and the match is drawn towards
+                // the map (a scan every 3 s in hall-ring's corridors, a URG seeing 5.6 m, the map
+                // behind: the calibration learnt distance ×0.962–0.986 where the truth is ×0.990,
+                // and 40 m of the hall, crossed on the odometry alone, came out up to a metre
+                // short).
                 pinned = (
                     !recovered
                         && dist > 1e-6
