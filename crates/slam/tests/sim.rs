@@ -141,6 +141,11 @@ fn errors(mapper: &Mapper, truth: &[Stamped], odo: &[Stamped]) -> (TrajectoryErr
     (absolute_error(truth, &poses(mapper), 0.001).unwrap(), absolute_error(truth, odo, 0.001).unwrap())
 }
 
+/// The length of a path, metres.
+fn path_length(p: &[Stamped]) -> f64 {
+    p.windows(2).map(|w| (w[1].1 - w[0].1).hypot(w[1].2 - w[0].2)).sum()
+}
+
 /// The mapper's poses, stamped.
 fn poses(mapper: &Mapper) -> Vec<Stamped> {
     mapper.nodes().iter().map(|n| (n.time.as_secs_f64(), n.pose.x, n.pose.y, n.pose.theta)).collect()
@@ -310,9 +315,8 @@ fn perfect_odometry_stays_perfect_along_bare_corridors_seen_through_wide_beams()
     let records = record_with(&world, &mut follower, 1200.0, config);
     // The SICK's 5 scans a second, one a second.
     let (mapper, truth, _) = added(&records, 5, true, |_, p| p, MapperOptions::default());
-    let length = |p: &[Stamped]| p.windows(2).map(|w| (w[1].1 - w[0].1).hypot(w[1].2 - w[0].2)).sum::<f64>();
     let path: Vec<Stamped> = poses(&mapper);
-    let (mapped, driven) = (length(&path), length(&truth));
+    let (mapped, driven) = (path_length(&path), path_length(&truth));
     let (slam, _) = errors(&mapper, &truth, &truth);
     println!(
         "perfect odometry, {driven:.1} m of bare corridors a scan a second: mapped {mapped:.2} m ({:+.2} %), ATE {:.3} m",
@@ -508,9 +512,8 @@ fn a_corridor_a_scan_a_second_does_not_teach_the_distance_calibration_its_own_pr
 fn hall_ring_distance_scale(seconds: f64, every: usize) -> (f64, f64, f64) {
     let records = run_world("hall-ring", seconds);
     let (mapper, truth, odo) = map_with(&records, every, false);
-    let length = |p: &[Stamped]| p.windows(2).map(|w| (w[1].1 - w[0].1).hypot(w[1].2 - w[0].2)).sum::<f64>();
     let c = mapper.calibration();
-    (c.scale(), length(&truth) / length(&odo), c.metres_learnt())
+    (c.scale(), path_length(&truth) / path_length(&odo), c.metres_learnt())
 }
 
 /// A scan every 3 s through hall-ring's corridors with the URG's 5.6 m: each scan sees mostly
