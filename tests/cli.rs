@@ -423,6 +423,15 @@ fn perfect_odometry_is_the_truth_and_the_default_one_is_a_percent_long() {
         ok(&["convert", &log, &tum, "--pose-topic", "/odom"]);
         let (out, _) = ok(&["eval", "truth", &log, &tum]);
         let relative = number_after(&out, "relative error over 10 m of travel: ");
+        // The log's ground truth as a TUM trajectory is the same truth.
+        let truth = dir.path().join(format!("{name}-truth.tum")).display().to_string();
+        ok(&["convert", &log, &truth, "--pose-topic", "/ground_truth/pose"]);
+        let (from_tum, _) = ok(&["eval", "truth", &truth, &tum]);
+        assert_eq!(from_tum.lines().next(), out.lines().next(), "{from_tum}");
+        for figure in ["ATE RMSE ", "relative error over 10 m of travel: ", " m ("] {
+            let (a, b) = (number_after(&from_tum, figure), number_after(&out, figure));
+            assert!((a - b).abs() <= 1e-4 * b.abs().max(1.0), "{figure}: {from_tum}\nagainst\n{out}");
+        }
         // The same figures as JSON, for scripts.
         let (json, _) = ok(&["eval", "truth", &log, &tum, "--json"]);
         let v: serde_json::Value = serde_json::from_str(&json).unwrap();

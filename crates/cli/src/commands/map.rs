@@ -4,6 +4,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use rfidbot_logs::Format;
 use rfidbot_msgs::{Message, Pose2, Record, Time, topics};
 use rfidbot_slam::eval;
 use rfidbot_slam::{Mapper, MapperOptions};
@@ -593,12 +594,18 @@ fn mean_std_json(m: eval::MeanStd) -> serde_json::Value {
 /// leg in both), which tells corridors meeting at the wrong angle (`seed-test3`'s target:
 /// its corners within 1°).
 ///
-/// Example:
+/// The ground truth is a log's /ground_truth/pose, or a TUM trajectory (motion capture, a
+/// survey, a run's truth converted: `rfidbot convert run.mcap truth.tum --pose-topic
+/// /ground_truth/pose`), as evo reads one.
+///
+/// Examples:
 ///   rfidbot eval truth loop.mcap map/trajectory.tum
+///   rfidbot eval truth truth.tum map/trajectory.tum
 #[derive(Args, Debug)]
 #[command(verbatim_doc_comment)]
 pub struct EvalTruthArgs {
-    /// A log with /ground_truth/pose (from `rfidbot sim` or `rfidbot run --sim`)
+    /// A log with /ground_truth/pose (from `rfidbot sim` or `rfidbot run --sim`), or a TUM
+    /// trajectory that is the ground truth itself
     log: PathBuf,
     /// The trajectory (TUM)
     trajectory: PathBuf,
@@ -620,10 +627,17 @@ const RELATIVE_TRAVEL: [f64; 2] = [1.0, 10.0];
 
 impl EvalTruthArgs {
     pub fn run(self) -> Result<()> {
-        let (log, _) = read_topics(&self.log, &self.read, &[topics::GROUND_TRUTH_POSE])?;
-        let truth = stamped(&poses_on(&log.records, topics::GROUND_TRUTH_POSE));
+        let (log, format) =
+            read_topics(&self.log, &self.read, &[topics::GROUND_TRUTH_POSE, topics::LOCALIZATION_POSE])?;
+        // A TUM file's poses (read onto /localization/pose) are the truth itself.
+        let (topic, what) = if format == Format::Tum {
+            (topics::LOCALIZATION_POSE, "poses")
+        } else {
+            (topics::GROUND_TRUTH_POSE, "/ground_truth/pose")
+        };
+        let truth = stamped(&poses_on(&log.records, topic));
         if truth.is_empty() {
-            bail!("{} has no /ground_truth/pose", self.log.display());
+            bail!("{} has no {what}", self.log.display());
         }
         let text = std::fs::read_to_string(&self.trajectory)
             .with_context(|| format!("cannot read {}", self.trajectory.display()))?;
