@@ -879,17 +879,20 @@ impl Mapper {
                 // calibration. (Leaving those out biases the estimate a little where the
                 // odometry is very noisy: the search window, wider for larger odometry turns,
                 // lets more of the overstated turns through than of the understated ones.)
-                // (The direction of motion in the world, where the Hessian is.) And only where
-                // the search itself could tell how far along that way the scan lies (a quick
-                // match had no search: as its Hessian says): along a corridor the Hessian may
-                // feel a door jamb while the search's near-best poses spread along it, and the
-                // match then mostly repeats the prediction (on ring-420m and hall-ring with a
-                // scan every second, such intervals' errors followed the odometry's with a slope
-                // of 0.59): the calibration would learn from itself and wander.
-                let (s, c) = self.nodes[k - 1].pose.theta.sin_cos();
-                let (ux, uy) = if dist > 1e-6 { (delta.x / dist, delta.y / dist) } else { (0.0, 0.0) };
-                let u = nalgebra::Vector3::new(c * ux - s * uy, s * ux + c * uy, 0.0);
-                let told = m.spread.along(u[1].atan2(u[0])) <= PINNED_SPREAD * coarse.geometry.resolution;
+                // (The bar is the measured motion's: see `pins_motion`.) And only where the
+                // search itself could tell how far along the way the robot went the scan lies
+                // (a quick match had no search: as its Hessian says): along a corridor the
+                // Hessian may feel a door jamb while the search's near-best poses spread along
+                // it, and the match then mostly repeats the prediction (on ring-420m and
+                // hall-ring with a scan every second, such intervals' errors followed the
+                // odometry's with a slope of 0.59): the calibration would learn from itself
+                // and wander.
+                let heading = self.nodes[k - 1].pose.theta;
+                let motion = self.nodes[k - 1].pose.between(&m.pose);
+                let (distance_pinned, turn_pinned) = pins_motion(&h_match, &motion, heading);
+                let told = way_in_world(&motion, heading).is_some_and(|u| {
+                    m.spread.along(u[1].atan2(u[0])) <= PINNED_SPREAD * coarse.geometry.resolution
+                });
                 // Nor where less of the scan than FULL_COVERAGE lay on known space: there the
                 // score favours poses that put more of it there, and the match is drawn towards
                 // the map (a scan every 3 s in hall-ring's corridors, a URG seeing 5.6 m, the map
@@ -898,11 +901,10 @@ impl Mapper {
                 // short).
                 pinned = (
                     !recovered
-                        && dist > 1e-6
+                        && distance_pinned
                         && told
-                        && u.dot(&(h_match * u)) >= 4.0 * nominal[(0, 0)]
                         && coverage(field, &points, m.pose) >= FULL_COVERAGE,
-                    !recovered && h_match[(2, 2)] >= 4.0 * nominal[(2, 2)],
+                    !recovered && turn_pinned,
                 );
                 // The calibration sums a segment's intervals, whose measured turns add up to
                 // the turn between its ends: what the scans must pin several times better
@@ -1030,6 +1032,34 @@ fn odometry_information(delta: &Pose2) -> nalgebra::Matrix3<f64> {
     ))
 }
 
+/// The way a motion (in the frame of its start, which heads `heading` in the world) went, as
+/// a unit vector in the world (x, y, 0: where a match's Hessian is); none for a turn on the
+/// spot.
+fn way_in_world(motion: &Pose2, heading: f64) -> Option<nalgebra::Vector3<f64>> {
+    let dist = motion.x.hypot(motion.y);
+    (dist > 1e-6).then(|| {
+        let (s, c) = heading.sin_cos();
+        let (ux, uy) = (motion.x / dist, motion.y / dist);
+        nalgebra::Vector3::new(c * ux - s * uy, s * ux + c * uy, 0.0)
+    })
+}
+
+/// Whether a match whose information is `h` (world frame) measured the interval's motion
+/// several times better than the odometry could: its distance along the way the robot went,
+/// and its turn. The odometry model's information is asked for the motion the scans
+/// measured (`motion`, in the frame of the interval's start, which heads `heading`), never
+/// for the odometry's own claim: an interval the odometry overstated claims a larger motion,
+/// which the model holds less surely, so asked by its claim the bar is lower exactly where
+/// the odometry erred long, and the intervals that teach the calibration are picked by the
+/// odometry's error (simulated ring-420m with the Intel logs' hard drift model, a scan every
+/// 1.8 s: the intervals the Hessian passed had 2.4 % less true motion per odometry metre than
+/// the run's matched intervals as a whole; 0.9 % on average over ten such runs).
+fn pins_motion(h: &nalgebra::Matrix3<f64>, motion: &Pose2, heading: f64) -> (bool, bool) {
+    let bar = odometry_information(motion) * 4.0;
+    let distance = way_in_world(motion, heading).is_some_and(|u| u.dot(&(h * u)) >= bar[(0, 0)]);
+    (distance, h[(2, 2)] >= bar[(2, 2)])
+}
+
 /// The odometry's information on the turn over a calibration segment ([`SEGMENT_METRES`]
 /// straight), in [`odometry_information`]'s units.
 fn segment_turn_information() -> f64 {
@@ -1101,6 +1131,47 @@ mod tests {
         assert_eq!(corridor, corridor.transpose());
         let along = nalgebra::Vector3::new(1.0, -1.0, 0.0).normalize();
         assert!(along.dot(&(corridor * along)) < 1.5, "{corridor}");
+    }
+
+    #[test]
+    fn the_intervals_that_teach_the_calibration_are_not_picked_by_the_odometrys_error() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        // Intervals of 0.2–1 m heading 30° in the world, measured by their matches exactly;
+        // the odometry's distance off by 15 % (one standard deviation, no bias), and each
+        // match's information along the way about the odometry's bar for the true motion.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (noise, spread) = (Normal::<f64>::new(0.0, 0.15).unwrap(), Normal::<f64>::new(0.0, 0.5).unwrap());
+        let heading = 30f64.to_radians();
+        let (mut all, mut passed, mut by_claim) = ((0.0, 0.0), (0.0, 0.0), (0.0, 0.0));
+        let mut count = 0;
+        for _ in 0..8000 {
+            let metres = rand::Rng::random_range(&mut rng, 0.2..1.0);
+            let odometry = metres * (1.0 + noise.sample(&mut rng));
+            let measured = Pose2::new(metres, 0.0, 0.0);
+            let u = way_in_world(&measured, heading).expect("it moved");
+            let along = 4.0 * odometry_information(&measured)[(0, 0)] * spread.sample(&mut rng).exp();
+            let h = u * u.transpose() * along + diagonal(0.0, 0.0, 1.0);
+            all = (all.0 + metres, all.1 + odometry);
+            if pins_motion(&h, &measured, heading).0 {
+                passed = (passed.0 + metres, passed.1 + odometry);
+                count += 1;
+            }
+            // The bar the odometry's own claim would set, for comparison.
+            if pins_motion(&h, &Pose2::new(odometry, 0.0, 0.0), heading).0 {
+                by_claim = (by_claim.0 + metres, by_claim.1 + odometry);
+            }
+        }
+        let ratio = |s: (f64, f64)| s.0 / s.1;
+        assert!((3200..4800).contains(&count), "about half pass: {count}");
+        assert!((ratio(passed) - ratio(all)).abs() < 0.01, "{} against {}", ratio(passed), ratio(all));
+        // Asked by the claim, the intervals the odometry overstated pass more often.
+        assert!(ratio(by_claim) < ratio(all) - 0.03, "{} against {}", ratio(by_claim), ratio(all));
+        // A turn on the spot has no way to pin; its turn is asked by the turn it made.
+        let spin = Pose2::new(0.0, 0.0, 0.5);
+        let bar = 4.0 * odometry_information(&spin)[(2, 2)];
+        assert_eq!(pins_motion(&diagonal(1e9, 1e9, bar * 1.01), &spin, 0.0), (false, true));
+        assert_eq!(pins_motion(&diagonal(1e9, 1e9, bar * 0.99), &spin, 0.0), (false, false));
     }
 
     #[test]
