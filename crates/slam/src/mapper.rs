@@ -1054,9 +1054,21 @@ fn way_in_world(motion: &Pose2, heading: f64) -> Option<nalgebra::Vector3<f64>> 
 /// odometry's error (simulated ring-420m with the Intel logs' hard drift model, a scan every
 /// 1.8 s: the intervals the Hessian passed had 2.4 % less true motion per odometry metre than
 /// the run's matched intervals as a whole; 0.9 % on average over ten such runs).
+///
+/// The distance of an interval shorter than a calibration segment ([`SEGMENT_METRES`]) is
+/// asked as a segment's: the calibration sums a segment's intervals, so what the scans must
+/// pin several times better than the odometry can is the distance over a segment, not each
+/// interval's (a scan 2 cm on is placed by the odometry more surely than most matches can
+/// tell, and asked that, only the matches the grid favoured passed: a dense log whose walls
+/// lie off the grid's axes learnt its distance from no segment at all).
 fn pins_motion(h: &nalgebra::Matrix3<f64>, motion: &Pose2, heading: f64) -> (bool, bool) {
     let bar = odometry_information(motion) * 4.0;
-    let distance = way_in_world(motion, heading).is_some_and(|u| u.dot(&(h * u)) >= bar[(0, 0)]);
+    let distance_bar = if motion.x.hypot(motion.y) < SEGMENT_METRES {
+        4.0 * odometry_information(&Pose2::new(SEGMENT_METRES, 0.0, 0.0))[(0, 0)]
+    } else {
+        bar[(0, 0)]
+    };
+    let distance = way_in_world(motion, heading).is_some_and(|u| u.dot(&(h * u)) >= distance_bar);
     (distance, h[(2, 2)] >= bar[(2, 2)])
 }
 

@@ -239,25 +239,39 @@ fn short_intervals_are_matched_without_the_search() {
     assert!(q.rmse < 1.2 * s.rmse + 0.005, "{:.3} m against {:.3} m", q.rmse, s.rmse);
 }
 
-/// The odometry's drift (the simulator's wheels turn it 0.004 rad a metre) is learnt along
-/// the corridors whichever way they lie on the grid. Each interval of a 10 Hz log had to pin
-/// its turn four times better than the odometry does over 2 cm: only where the walls lay along
-/// the grid's axes did enough matches pass, and the same run turned 7° or 30° learnt no drift
-/// at all. Now the bar is the odometry's over a segment (for a turn it could have made there).
-/// Turned 30°, fewer matches pass even that (a match's Hessian is larger where the walls lie
-/// along the grid): after two laps a quarter of the drift is learnt (−0.0010 rad/m; all of it
-/// over six), which is what the last bound holds (a third, −0.0013, while the intervals the
-/// laser could not measure were held only by decimetres: the graph, and so the local maps,
-/// came out a little different).
+/// The odometry's drift (the simulator's wheels turn it 0.004 rad a metre) and its distance
+/// scale are learnt along the corridors whichever way they lie on the grid. Each interval of a
+/// 10 Hz log had to pin its turn four times better than the odometry does over 2 cm: only
+/// where the walls lay along the grid's axes did enough matches pass, and the same run turned
+/// 7° or 30° learnt no drift at all. Now the bar is the odometry's over a segment (for a turn
+/// it could have made there). Turned 30°, fewer matches pass even that (a match's Hessian is
+/// larger where the walls lie along the grid): after two laps about half the drift is learnt
+/// (−0.0021 rad/m; a quarter, −0.0010, while the distance was asked each interval's bar),
+/// which is what the last bound holds. The distance was asked each interval's bar until the
+/// twenty-sixth session: 3.8 m of segments aligned, none turned 7° or 30° (×1.0000); now
+/// 14–38 m, and ×0.9926–0.9951 where the odometry's is ×0.9909.
 #[test]
-fn the_drift_is_learnt_whichever_way_the_building_lies_on_the_grid() {
+fn the_drift_and_the_distance_are_learnt_whichever_way_the_building_lies_on_the_grid() {
     let laps = laps_of_seed_test3(2);
     for (degrees, within) in [(0.0, 0.0015), (7.0, 0.0015), (30.0, 0.0032)] {
         let turned = Pose2::new(0.0, 0.0, f64::to_radians(degrees));
-        let (mapper, _, _) = map_odometry(&laps, 1, false, |_, p| turned.compose(&p));
+        let (mapper, truth, odo) = map_odometry(&laps, 1, false, |_, p| turned.compose(&p));
         let (_, drift) = mapper.calibration().turn();
-        println!("odometry turned {degrees}°: drift learnt {drift:.5} rad/m");
+        let c = mapper.calibration();
+        let true_scale = path_length(&truth) / path_length(&odo);
+        println!(
+            "odometry turned {degrees}°: drift learnt {drift:.5} rad/m; distance ×{:.4} from {:.1} m (true ×{true_scale:.4})",
+            c.scale(),
+            c.metres_learnt()
+        );
         assert!((drift + 0.004).abs() < within, "turned {degrees}°: {drift} rad/m");
+        // Learnt from metres of segments, and most of the way from the nominal to the truth.
+        assert!(c.metres_learnt() > 10.0, "turned {degrees}°: {} m", c.metres_learnt());
+        assert!(
+            (c.scale() - true_scale).abs() < 0.6 * (1.0 - true_scale),
+            "turned {degrees}°: ×{}",
+            c.scale()
+        );
     }
 }
 
