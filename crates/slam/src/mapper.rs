@@ -1064,7 +1064,7 @@ fn way_in_world(motion: &Pose2, heading: f64) -> Option<nalgebra::Vector3<f64>> 
 fn pins_motion(h: &nalgebra::Matrix3<f64>, motion: &Pose2, heading: f64) -> (bool, bool) {
     let bar = odometry_information(motion) * 4.0;
     let distance_bar = if motion.x.hypot(motion.y) < SEGMENT_METRES {
-        4.0 * odometry_information(&Pose2::new(SEGMENT_METRES, 0.0, 0.0))[(0, 0)]
+        4.0 * segment_information()[(0, 0)]
     } else {
         bar[(0, 0)]
     };
@@ -1072,10 +1072,15 @@ fn pins_motion(h: &nalgebra::Matrix3<f64>, motion: &Pose2, heading: f64) -> (boo
     (distance, h[(2, 2)] >= bar[(2, 2)])
 }
 
-/// The odometry's information on the turn over a calibration segment ([`SEGMENT_METRES`]
-/// straight), in [`odometry_information`]'s units.
+/// The odometry's information over a calibration segment ([`SEGMENT_METRES`] straight), in
+/// [`odometry_information`]'s units.
+fn segment_information() -> nalgebra::Matrix3<f64> {
+    odometry_information(&Pose2::new(SEGMENT_METRES, 0.0, 0.0))
+}
+
+/// [`segment_information`]'s on the turn.
 fn segment_turn_information() -> f64 {
-    odometry_information(&Pose2::new(SEGMENT_METRES, 0.0, 0.0))[(2, 2)]
+    segment_information()[(2, 2)]
 }
 
 /// How far out [`ray_step`] keeps neighbouring rays within a cell of each other, metres: about
