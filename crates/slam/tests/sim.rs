@@ -343,7 +343,9 @@ fn perfect_odometry_stays_perfect_along_bare_corridors_seen_through_wide_beams()
 
 /// An odometry that misses 1.2 rad of turn (a wheel slipping in a turn on the spot):
 /// the match in the usual window fails, the search over headings a quarter turn either side
-/// finds the turn, and the map stays right.
+/// finds the turn, and the map stays right. The slip teaches the odometry's calibration
+/// nothing: summed in with the rest (a temporary build), it made the turn ×1.025 and the drift
+/// −3.2°/m where they are ×1.017 and −0.2°/m without it, and the map 0.19 m off.
 #[test]
 fn an_odometry_that_misses_a_turn_is_recovered() {
     let first = first_seconds(lap_of_seed_test3(), 90.0);
@@ -371,6 +373,14 @@ fn an_odometry_that_misses_a_turn_is_recovered() {
     // The slip's scan fails the refinement from the prediction and is searched.
     assert!(mapper.stats().recoveries >= 1 && mapper.stats().quick_matches > 0, "{:?}", mapper.stats());
     assert!(slam.rmse < 0.1 && dead.rmse > 0.4, "SLAM {:.3} m, odometry {:.3} m", slam.rmse, dead.rmse);
+    let (without, _, _) = map_odometry(&first, 2, false, |_, p| p);
+    let ((turn, drift), (turn_without, drift_without)) =
+        (mapper.calibration().turn(), without.calibration().turn());
+    println!("slipped: ×{turn:.4}, {drift:.4} rad/m; without: ×{turn_without:.4}, {drift_without:.4} rad/m");
+    assert!(
+        (turn - turn_without).abs() < 0.003 && (drift - drift_without).abs() < 0.002,
+        "slipped: ×{turn:.4}, {drift:.4} rad/m; without: ×{turn_without:.4}, {drift_without:.4} rad/m"
+    );
 }
 
 /// The final search closes what the online one did not: here the online search is kept from
