@@ -944,10 +944,13 @@ fn map_writes_a_map_server_map_a_trajectory_and_a_preview() {
     assert!(out.contains("mapped 601 scans ("), "{out}");
     let keys: usize = out.split(" key scans").next().unwrap().rsplit('(').next().unwrap().parse().unwrap();
     assert!(keys > 100 && keys < 601, "a key scan every 0.1 m of the 20 m driven: {out}");
-    // The hallway's walls never measure how far the robot went: the distance scale was
-    // learnt from nothing and stays nominal.
-    assert!(out.contains("odometry as measured by the scans: distance ×1.0000"), "{out}");
-    assert!(out.contains("(0 m and "), "{out}");
+    // The hallway's walls hardly ever measure how far the robot went (only about its end,
+    // where it turns back): the distance scale is learnt from a metre or two of segments at
+    // most and stays within a per cent of nominal.
+    let after = |key: &str| out.split(key).nth(1).and_then(|r| r.split([',', ' ']).next()).unwrap();
+    let scale: f64 = after("odometry as measured by the scans: distance ×").parse().unwrap();
+    let metres: f64 = out.split(" m and ").next().unwrap().rsplit('(').next().unwrap().parse().unwrap();
+    assert!((scale - 1.0).abs() < 0.01 && metres <= 2.0, "×{scale} from {metres} m: {out}");
     // Out and back along one hallway: the return leg passes the way out's submaps.
     assert!(out.contains("final search against "), "{out}");
     // One timing row per scan, the graph growing by a node each.

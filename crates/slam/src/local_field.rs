@@ -7,7 +7,8 @@
 //! What an insertion adds is what a rebuild from the same scans would hold, with two
 //! differences: a wall point is added only where no earlier point lies in its half cell (a
 //! rebuild averages them: the wall stays one point thick either way), and a point or ray
-//! off the grid is left out (a rebuild's grid would grow to take it).
+//! off the grid is left out (a rebuild's grid would grow to take it; the mapper builds the
+//! field again rather than insert a scan whose walls reach off it).
 
 use rfidbot_gridmap::floor_index;
 

@@ -705,18 +705,38 @@ impl Mapper {
     }
 
     /// Brings the local map up to date: the key scans since it was built are inserted, or,
-    /// when the graph has moved or [`MapperOptions::local_rebuild`] scans have been inserted,
-    /// it is built again from the latest [`MapperOptions::local_scans`]; false when the map is
-    /// too small to match against.
+    /// when the graph has moved, [`MapperOptions::local_rebuild`] scans have been inserted or
+    /// a new one's walls reach off its grid, it is built again from the latest
+    /// [`MapperOptions::local_scans`]; false when the map is too small to match against.
     fn local_map(&mut self) -> bool {
-        let o = &self.options;
         let keys = self.keys.len();
-        let rebuild = match &self.local {
+        let mut rebuild = match &self.local {
             None => true,
-            Some(m) => m.generation != self.generation || m.inserted + (keys - m.keys) > o.local_rebuild,
+            Some(m) => {
+                m.generation != self.generation || m.inserted + (keys - m.keys) > self.options.local_rebuild
+            }
         };
+        // The new key scans, to be inserted. But an insertion leaves out the walls that fall
+        // off the grid, which reaches only a window past the scans it was built from, while a
+        // sparse log's next scan sees metres past the last: the scans after it were matched
+        // against a map without most of what it saw (ring-420m every 3 s: 0.57 m ATE RMSE, its
+        // first lap's start 1.8 m off along a corridor). So where more than [`MOST_OFF_GRID`]
+        // of a new scan's walls would be left out, the map is built again instead.
+        let mut inserts = Vec::new();
+        if let Some(m) = self.local.as_ref().filter(|m| !rebuild && m.keys < keys) {
+            let (from, g) = (m.keys, m.field.fine.geometry);
+            for i in from..keys {
+                let (points, seen) = self.world_map(&[self.keys[i]]);
+                let off = points.iter().filter(|p| g.cell_of(p[0], p[1]).is_none()).count();
+                if off as f64 > MOST_OFF_GRID * points.len() as f64 {
+                    rebuild = true;
+                    break;
+                }
+                inserts.push((points, seen));
+            }
+        }
         if rebuild {
-            let from = keys.saturating_sub(o.local_scans);
+            let from = keys.saturating_sub(self.options.local_scans);
             let nodes = self.keys[from..].to_vec();
             let (points, seen) = self.world_map(&nodes);
             let o = &self.options;
@@ -724,11 +744,8 @@ impl Mapper {
             let margin = o.window.linear + 3.0 * o.sigma;
             let field = LocalField::build(&points, &seen, o.resolution, o.sigma, margin);
             self.local = Some(LocalMap { keys, generation: self.generation, inserted: 0, field });
-        } else if let Some(m) = self.local.as_ref().filter(|m| m.keys < keys) {
-            let new = self.keys[m.keys..].to_vec();
-            for k in new {
-                let (points, seen) = self.world_map(&[k]);
-                let m = self.local.as_mut().expect("checked");
+        } else if let Some(m) = self.local.as_mut() {
+            for (points, seen) in inserts {
                 m.field.insert(&points, &seen);
                 m.inserted += 1;
                 m.keys += 1;
@@ -1083,6 +1100,13 @@ fn segment_turn_information() -> f64 {
     segment_information()[(2, 2)]
 }
 
+/// The largest share of a new key scan's walls that may fall off the local map's grid for
+/// the scan to be inserted into it ([`Mapper::local_map`]); past it the map is built again.
+/// Built again whenever any fell off, a dense log's turns (each new view reaches past the grid
+/// a little) rebuilt it so often that the local map kept fewer scans: 71 simulated runs summed
+/// 23.0 m against 20.3 m with a quarter, and 25.5 m with a tenth (docs/BENCHMARKS.md).
+const MOST_OFF_GRID: f64 = 0.25;
+
 /// How far out [`ray_step`] keeps neighbouring rays within a cell of each other, metres: about
 /// as far as the walls a building's scans mostly see.
 const RAY_SPACING_RANGE: f64 = 4.0;
@@ -1335,6 +1359,58 @@ mod tests {
         let g = mapper.scan_geometry(&sick_scan(&with_pillar));
         let shadow = widest_gap(&g.walls, -1.0, 3.3, 7.0);
         assert!(shadow >= 1.0, "the pillar's shadow ({shadow:.2} m) is not drawn as wall");
+    }
+
+    /// `walls` (world) as [`sick_scan`] sees them from `at`.
+    fn sick_scan_from(at: Pose2, walls: &[([f64; 2], [f64; 2])]) -> LaserScan {
+        let inverse = at.inverse();
+        let local = |p: [f64; 2]| {
+            let q = inverse.compose(&Pose2::new(p[0], p[1], 0.0));
+            [q.x, q.y]
+        };
+        let walls: Vec<_> = walls.iter().map(|&(a, b)| (local(a), local(b))).collect();
+        sick_scan(&walls)
+    }
+
+    #[test]
+    fn the_local_map_holds_every_wall_the_last_key_scan_saw() {
+        // A corridor 2 m wide with door jambs every 3 m, scans 1.5 m apart seeing 8 m: each
+        // sees a metre and a half past the last, beyond the grid the local map was built on.
+        let w = |x0: f64, y0: f64, x1: f64, y1: f64| ([x0, y0], [x1, y1]);
+        let mut world = vec![w(-10.0, 1.0, 60.0, 1.0), w(-10.0, -1.0, 60.0, -1.0)];
+        for i in 0..20 {
+            let x = 3.0 * i as f64;
+            world.extend([w(x, 1.0, x, 0.85), w(x + 1.0, -1.0, x + 1.0, -0.85)]);
+        }
+        let o = MapperOptions { max_range: 8.0, ..MapperOptions::default() };
+        let mut mapper = Mapper::new(o);
+        for i in 0..12 {
+            let at = Pose2::new(1.5 * i as f64, 0.0, 0.0);
+            mapper.add(Time::from_secs_f64(3.0 * i as f64), at, &sick_scan_from(at, &world));
+        }
+        assert!(mapper.local_map());
+        let last = *mapper.keys.last().expect("a key scan");
+        assert_eq!(last, 11, "every scan is a key scan");
+        let (walls, _) = mapper.world_map(&[last]);
+        let field = &mapper.local.as_ref().expect("built").field.fine;
+        // Inserted into the grid the map was last built on, 407 of its 432 wall points fell
+        // off it: the next scan was matched against a map without most of what this one saw.
+        let off = walls.iter().filter(|p| field.geometry.cell_of(p[0], p[1]).is_none()).count();
+        assert!(
+            off as f64 <= MOST_OFF_GRID * walls.len() as f64,
+            "{off} of the last scan's {} wall points are off the map's grid",
+            walls.len()
+        );
+        // And of those on it, all but the far ones along the walls (where the cells in front
+        // of a wall seen at a grazing angle lie between beams, unseen) are known: two thirds of
+        // the scan at least, where 411 of its 432 were not before.
+        let known = |p: &&[f64; 2]| field.sample_known(p[0], p[1]).is_some_and(|(v, _, _)| v >= 0.5);
+        let missing = walls.len() - walls.iter().filter(known).count();
+        assert!(
+            missing * 3 <= walls.len(),
+            "{missing} of the last scan's {} wall points are not in the map",
+            walls.len()
+        );
     }
 
     #[test]
