@@ -1103,7 +1103,7 @@ fn segment_turn_information() -> f64 {
 /// The largest share of a new key scan's walls that may fall off the local map's grid for
 /// the scan to be inserted into it ([`Mapper::local_map`]); past it the map is built again.
 /// Built again whenever any fell off, a dense log's turns (each new view reaches past the grid
-/// a little) rebuilt it so often that the local map kept fewer scans: 71 simulated runs summed
+/// a little) rebuilt it far more often, and the dense runs got worse: 71 simulated runs summed
 /// 23.0 m against 20.3 m with a quarter, and 25.5 m with a tenth (docs/BENCHMARKS.md).
 const MOST_OFF_GRID: f64 = 0.25;
 
