@@ -249,7 +249,10 @@ fn short_intervals_are_matched_without_the_search() {
 /// (−0.0021 rad/m; a quarter, −0.0010, while the distance was asked each interval's bar),
 /// which is what the last bound holds. The distance was asked each interval's bar until the
 /// twenty-sixth session: 3.8 m of segments aligned, none turned 7° or 30° (×1.0000); now
-/// 14–38 m, and ×0.9926–0.9951 where the odometry's is ×0.9909.
+/// 14–38 m, and ×0.9926–0.9951 where the odometry's is ×0.9909. Turned 30°, most of those 38 m
+/// are passed by the bilinear gradient's share along walls that lie across the grid (a tenth
+/// of the information across them), where the match mostly repeats the prediction: hence
+/// ×0.9951, inside the scale bound by 0.0013 (docs/BENCHMARKS.md, twenty-ninth session).
 #[test]
 fn the_drift_and_the_distance_are_learnt_whichever_way_the_building_lies_on_the_grid() {
     let laps = laps_of_seed_test3(2);
