@@ -131,6 +131,8 @@ def run_all(args):
 
 
 def load(path):
+    if not os.path.exists(path):
+        sys.exit(f"slam_suite: no table {path}: make it with `slam_suite.py run`")
     rows = {}
     with open(path) as f:
         next(f)
