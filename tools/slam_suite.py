@@ -64,8 +64,8 @@ def run_id(log, every, offset):
 
 
 def family(log):
-    return {"hall": "hall-ring", "ring": "ring-420m", "hosp": "hospital", "st3_": "seed-test3"}[
-        re.match(r"hall|ring|hosp|st3_", log).group(0)]
+    """The world of log `log`."""
+    return simulation(log)[0]
 
 
 def make_logs(args):
