@@ -410,7 +410,7 @@ fn sim_with_the_sick_records_its_beams_and_rate_and_maps() {
 }
 
 #[test]
-fn perfect_odometry_is_the_truth_and_the_default_one_is_a_percent_long() {
+fn perfect_odometry_is_the_truth_the_default_one_is_a_percent_long_and_a_factor_scales_it() {
     let dir = tempfile::tempdir().unwrap();
     // The path's length over 3 m stretches, in per cent, the ATE, the relative error over
     // 10 m of travel and the largest corner's error (degrees), of the log's odometry.
@@ -458,6 +458,24 @@ fn perfect_odometry_is_the_truth_and_the_default_one_is_a_percent_long() {
     assert!(rmse > 0.02 && (percent - 1.0).abs() < 0.3, "ATE {rmse} m, path {percent} %");
     assert!(relative > 0.1, "{relative} m over 10 m");
     assert!(corner > 0.1, "the corner turned {corner}° off");
+    // Three times the drift, the same draws: three times as long and about three times as far
+    // off over 10 m; none at all is the truth again.
+    let (_, tripled, relative3, corner3) = odometry("tripled", &["--odometry-drift", "3"]);
+    assert!((tripled - 3.0 * percent).abs() < 0.3, "path {tripled} % against {percent} %");
+    assert!(relative3 > 2.5 * relative && relative3 < 3.5 * relative, "{relative3} against {relative}");
+    assert!(corner3 > 2.5 * corner && corner3 < 3.5 * corner, "{corner3}° against {corner}°");
+    let (rmse, percent, _, _) = odometry("none", &["--odometry-drift", "0"]);
+    assert!(rmse < 0.005 && percent.abs() < 0.05, "ATE {rmse} m, path {percent} %");
+    let log = dir.path().join("bad.mcap").display().to_string();
+    let bad = rfidbot(&["sim", "seed-test1", "-o", &log, "--odometry-drift", "-1", "-q"]);
+    assert_eq!(bad.status.code(), Some(1), "{}", text(&bad.stderr));
+    assert!(
+        text(&bad.stderr).contains("--odometry-drift must be a factor of 0 or more"),
+        "{}",
+        text(&bad.stderr)
+    );
+    let both = rfidbot(&["sim", "seed-test1", "-o", &log, "--odometry-drift", "2", "--perfect-odometry"]);
+    assert_eq!(both.status.code(), Some(2), "{}", text(&both.stderr));
 }
 
 #[test]

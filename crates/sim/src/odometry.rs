@@ -58,6 +58,20 @@ impl OdometryConfig {
             rot_noise_per_metre: 0.0,
         }
     }
+
+    /// Every error and noise term times `factor`: 0 is [`perfect`](Self::perfect), 2 drifts
+    /// twice as much (a worse robot's wheels). The random draws stay the same, so with one
+    /// seed the errors scale by the factor.
+    pub fn scaled(&self, factor: f64) -> Self {
+        OdometryConfig {
+            scale_error: self.scale_error * factor,
+            turn_scale_error: self.turn_scale_error * factor,
+            turn_bias: self.turn_bias * factor,
+            trans_noise: self.trans_noise * factor,
+            rot_noise: self.rot_noise * factor,
+            rot_noise_per_metre: self.rot_noise_per_metre * factor,
+        }
+    }
 }
 
 /// One step's measured motion: what the Create reports as distance and angle.
@@ -128,6 +142,26 @@ mod tests {
         let sd = cfg.rot_noise * (steps as f64 * per_step).sqrt();
         let expected = steps as f64 * per_step * (1.0 + cfg.turn_scale_error);
         assert!((total - expected).abs() < 4.0 * sd, "{total} vs {expected}");
+    }
+
+    #[test]
+    fn scaled_drift_scales_every_error_with_the_same_draws() {
+        let cfg = OdometryConfig::default();
+        assert_eq!(cfg.scaled(0.0), OdometryConfig::perfect());
+        assert_eq!(cfg.scaled(1.0), cfg);
+        // The same seed, a mixed motion: the measured error of each step doubles.
+        let step = Motion { left: 0.008, right: 0.012, ..Default::default() };
+        let (mut a, mut b) =
+            (rand_chacha::ChaCha8Rng::seed_from_u64(5), rand_chacha::ChaCha8Rng::seed_from_u64(5));
+        let truth =
+            OdometryConfig::perfect().measure(&step, 0.258, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0));
+        for _ in 0..100 {
+            let one = cfg.measure(&step, 0.258, &mut a);
+            let two = cfg.scaled(2.0).measure(&step, 0.258, &mut b);
+            assert!((two.distance - truth.distance - 2.0 * (one.distance - truth.distance)).abs() < 1e-12);
+            assert!((two.angle - truth.angle - 2.0 * (one.angle - truth.angle)).abs() < 1e-12);
+            assert!((one.angle - truth.angle).abs() > 1e-6, "the default drifts");
+        }
     }
 
     #[test]

@@ -48,8 +48,13 @@ pub struct SimArgs {
     laser: Laser,
     /// Odometry without drift or noise (the wheels' true motion): what the scans alone then
     /// make of it shows the mapper's own errors
-    #[arg(long)]
+    #[arg(long, conflicts_with = "odometry_drift")]
     perfect_odometry: bool,
+    /// The odometry's drift and noise times FACTOR: 1 is a Create's (1 % long, turns 2 %
+    /// short, 0.23°/m of heading drift, and noise), 3 a robot with three times its errors,
+    /// 0 none (as --perfect-odometry). With one seed the errors scale by the factor
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.0, allow_negative_numbers = true)]
+    odometry_drift: f64,
     /// Start the odometry turned by DEG degrees against the world: the world's walls then lie
     /// at that angle to the map's grid, as a real building's do whichever way the robot
     /// started (`rfidbot eval truth` aligns a trajectory rigidly, so the scores compare)
@@ -114,8 +119,14 @@ impl SimArgs {
             Laser::Urg04lx => LaserConfig::default(),
             Laser::SickLms200 => LaserConfig::sick_lms200(),
         };
-        let odometry =
-            if self.perfect_odometry { OdometryConfig::perfect() } else { OdometryConfig::default() };
+        if !(self.odometry_drift >= 0.0 && self.odometry_drift.is_finite()) {
+            bail!("--odometry-drift must be a factor of 0 or more, not {}", self.odometry_drift);
+        }
+        let odometry = if self.perfect_odometry {
+            OdometryConfig::perfect()
+        } else {
+            OdometryConfig::default().scaled(self.odometry_drift)
+        };
         if !self.odometry_turn.is_finite() {
             bail!("--odometry-turn must be a number of degrees");
         }
