@@ -372,6 +372,8 @@ struct Tentative {
     candidate_travel: f64,
     /// The graph's generation it was found in (if the graph moves, it is dropped).
     generation: u64,
+    /// How many holds since, from the same stretch of old path, agreed with it.
+    agreed: usize,
 }
 
 /// What a scan contributes to a likelihood field, in the robot frame.

@@ -288,10 +288,19 @@ impl Mapper {
     }
 
     /// A closure of scan `k` with old scan `j` at `pose` that moves the graph by metres (found
-    /// in a wide window, or across a corridor one corridor over): held until the next such one
+    /// in a wide window, or across a corridor one corridor over): held until another such one
     /// confirms it ([`MapperOptions::loop_window_wide`]), then both join the graph and it is
     /// optimised. Without the robust kernel: confirmed, they are trusted, and the kernel would
     /// all but ignore a closure metres from the graph's poses.
+    ///
+    /// The next one confirms it when it asks the same correction against old path half
+    /// [`MapperOptions::loop_map_travel`] or more from the held one's. One that asks the same
+    /// from nearer is the same evidence: the held one is kept, and from then on the run of
+    /// agreeing holds confirms only once it spans the whole `loop_map_travel`, as their maps
+    /// overlap. (Each such hold had replaced the one before it. A run of them, a scan's half
+    /// metre along the old path at a time, was never confirmed: the hall-ring with three times the
+    /// drift came back 3.8 m and 7.5° off along 10 m of its first pass, all asking the same
+    /// correction, and that corridor was mapped twice.)
     fn hold_for_confirmation(
         &mut self,
         j: usize,
@@ -314,15 +323,21 @@ impl Mapper {
             travel: self.nodes[k].travel,
             candidate_travel: self.nodes[j].travel,
             generation: self.generation,
+            agreed: 0,
         };
-        let elsewhere =
-            |t: &Tentative| (found.candidate_travel - t.candidate_travel).abs() >= o.loop_map_travel / 2.0;
         let held = self.tentative.take();
-        let confirmed = held
-            .as_ref()
-            .is_some_and(|t| self.can_confirm(t, k) && elsewhere(t) && self.agrees_with(t, k, pose, None));
+        let agrees =
+            held.as_ref().is_some_and(|t| self.can_confirm(t, k) && self.agrees_with(t, k, pose, None));
+        let confirms = |t: &Tentative| {
+            let needed = if t.agreed == 0 { o.loop_map_travel / 2.0 } else { o.loop_map_travel };
+            (found.candidate_travel - t.candidate_travel).abs() >= needed
+        };
         match held {
-            Some(t) if confirmed => {
+            Some(mut t) if agrees && !confirms(&t) => {
+                t.agreed += 1;
+                self.tentative = Some(t);
+            }
+            Some(t) if agrees => {
                 self.push_edge(t.edge);
                 self.push_edge(found.edge);
                 self.stats.loops_accepted += 2;
@@ -694,6 +709,65 @@ mod tests {
         m.nodes[3].pose = Pose2::new(0.8, 0.6, -0.04).compose(&m.nodes[3].pose);
         m.try_wide_closure(1, 3, &walls, &seen, wide);
         assert_eq!((m.stats.loops_wide, m.edges.len()), (0, 3));
+    }
+
+    /// Old scans a metre apart along a straight pass (travel 0–6 m) and as many of a return
+    /// 50 m later that the graph has `error` off, joined by a chain: the holds' arithmetic
+    /// alone, no scans.
+    fn a_straight_pass_and_its_return(error: Pose2) -> Mapper {
+        let mut m = Mapper::new(MapperOptions::default());
+        for i in 0..14 {
+            let truth = Pose2::new((i % 7) as f64, 0.2, 0.0);
+            let pose = if i < 7 { truth } else { error.compose(&truth) };
+            let travel = if i < 7 { i as f64 } else { 43.0 + i as f64 };
+            let time = Time::from_secs_f64(i as f64);
+            let scan = LaserScan::default();
+            m.nodes.push(Node { time, pose, odom: pose, points: Vec::new(), scan, travel, matched: true });
+        }
+        for i in 0..13 {
+            let measurement = m.nodes[i].pose.between(&m.nodes[i + 1].pose);
+            let information = if i == 6 { diagonal(0.5, 0.5, 20.0) } else { diagonal(100.0, 100.0, 400.0) };
+            m.push_edge(Edge { from: i, to: i + 1, measurement, information, robust: false });
+        }
+        m
+    }
+
+    #[test]
+    fn holds_that_agree_from_one_stretch_confirm_once_they_span_twice_the_spacing() {
+        let error = Pose2::new(0.3, 3.8, 0.13);
+        let info = diagonal(400.0, 400.0, 4000.0);
+        // Scan k held where the truth has it, against old scan j.
+        let hold = |m: &mut Mapper, j: usize, k: usize| {
+            let truth = Pose2::new((k % 7) as f64, 0.2, 0.0);
+            m.hold_for_confirmation(j, k, truth, info);
+        };
+        // One held, then one 2 m along the pass agreeing with it: confirmed at once.
+        let mut m = a_straight_pass_and_its_return(error);
+        hold(&mut m, 0, 7);
+        hold(&mut m, 2, 8);
+        assert_eq!((m.stats.loops_wide, m.edges.len()), (2, 15));
+        // A hold a scan's metre along the same stretch, agreeing, is one piece of evidence with
+        // it: the first is kept, and the run confirms only once it spans 4 m of the pass (the
+        // closures' maps, 4 m each way, overlap the more).
+        let mut m = a_straight_pass_and_its_return(error);
+        hold(&mut m, 0, 7);
+        hold(&mut m, 1, 8);
+        hold(&mut m, 2, 9);
+        hold(&mut m, 3, 10);
+        assert_eq!((m.stats.loops_wide, m.tentative.as_ref().map(|t| t.agreed)), (0, Some(3)));
+        hold(&mut m, 4, 11);
+        assert_eq!((m.stats.loops_wide, m.edges.len()), (2, 15));
+        assert!(m.tentative.is_none());
+        let p = m.nodes[11].pose;
+        assert!((p.x - 4.0).hypot(p.y - 0.2) < 0.1, "the return moved onto the pass: {p:?}");
+        // A hold that does not agree ends the run: it is held instead, alone.
+        let mut m = a_straight_pass_and_its_return(error);
+        hold(&mut m, 0, 7);
+        hold(&mut m, 1, 8);
+        m.nodes[9].pose = Pose2::new(0.0, 1.0, 0.0).compose(&m.nodes[9].pose);
+        hold(&mut m, 2, 9);
+        assert_eq!(m.tentative.as_ref().map(|t| (t.agreed, t.edge.from)), Some((0, 2)));
+        assert_eq!(m.stats.loops_wide, 0);
     }
 
     #[test]
