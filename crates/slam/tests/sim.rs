@@ -3,7 +3,7 @@
 
 use rfidbot_control::{Controller, HallwayDrive, RouteConfig, RouteFollower};
 use rfidbot_msgs::{Message, Pose2, Record, topics};
-use rfidbot_sim::{DriveKind, LaserConfig, RunOptions, SimConfig, Simulator, World, run};
+use rfidbot_sim::{DriveKind, LaserConfig, OdometryConfig, RunOptions, SimConfig, Simulator, World, run};
 use rfidbot_slam::eval::{Stamped, TrajectoryError, absolute_error};
 use rfidbot_slam::matcher::Window;
 use rfidbot_slam::{Mapper, MapperOptions, MapperStats};
@@ -291,6 +291,31 @@ fn a_lap_come_back_past_the_window_closes_on_the_truth_not_its_look_alike() {
     println!("hall-ring, the first 870 s: {slam:?} (odometry {odometry:?})");
     assert!(slam.max < 0.8, "{slam:?}");
     assert!(odometry.max > 3.0, "odometry alone is metres off: {odometry:?}");
+}
+
+/// With three times the simulated Create's drift, hall-ring's first lap comes back into its
+/// first corridor 3.8 m and 7.5° off. Every search there found the same correction in the wide
+/// window, half a metre along the first pass from the last, and each replaced the one held
+/// before it, so none was confirmed and the corridor was mapped twice: the first 900 s 1.21 m
+/// RMSE, 5.0 m at worst. A run of holds that agree is kept until it spans 4 m of the pass:
+/// 0.52 and 1.7 m.
+#[test]
+fn a_lap_come_back_metres_off_is_confirmed_by_a_run_of_agreeing_holds() {
+    let world = World::load("hall-ring").unwrap();
+    let route = world.route.as_ref().unwrap();
+    let laps = world.run.laps;
+    let mut controller =
+        RouteFollower::new(RouteConfig::default(), route.waypoints.clone(), route.is_loop, laps);
+    let config = SimConfig { odometry: OdometryConfig::default().scaled(3.0), ..SimConfig::default() };
+    let records = record_with(&world, &mut controller, 900.0, config);
+    let (mapper, truth, odo) = map_with(&records, 1, false);
+    let (slam, odometry) = errors(&mapper, &truth, &odo);
+    println!(
+        "hall-ring, the first 900 s, the drift ×3: {slam:?} (odometry {odometry:?}); {:?}",
+        mapper.stats()
+    );
+    assert!(mapper.stats().loops_wide >= 2, "confirmed: {:?}", mapper.stats());
+    assert!(slam.rmse < 0.8 && slam.max < 3.0, "{slam:?}");
 }
 
 /// Given perfect odometry, matching scans along corridors must keep the distance driven: a
