@@ -298,9 +298,9 @@ impl Mapper {
     /// from nearer is the same evidence: the held one is kept, and from then on the run of
     /// agreeing holds confirms only once it spans the whole `loop_map_travel`, as their maps
     /// overlap. (Each such hold had replaced the one before it. A run of them, a scan's half
-    /// metre along the old path at a time, was never confirmed: the hall-ring with three times the
-    /// drift came back 3.8 m and 7.5° off along 10 m of its first pass, all asking the same
-    /// correction, and that corridor was mapped twice.)
+    /// metre along the old path at a time, was never confirmed: the hall-ring with three
+    /// times the drift came back 3.8 m and 7.5° off along 10 m of its first pass, all asking
+    /// the same correction, and that corridor was mapped twice.)
     fn hold_for_confirmation(
         &mut self,
         j: usize,
