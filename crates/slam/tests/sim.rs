@@ -21,6 +21,11 @@ fn laps_of_seed_test3(laps: u32) -> Vec<Record> {
 
 /// The first `seconds` of a run in the shipped world `name`, driven as the world says.
 fn run_world(name: &str, seconds: f64) -> Vec<Record> {
+    run_world_with(name, seconds, SimConfig::default())
+}
+
+/// The same, with this simulator's configuration.
+fn run_world_with(name: &str, seconds: f64, config: SimConfig) -> Vec<Record> {
     let world = World::load(name).unwrap();
     let mut controller: Box<dyn Controller> = match (world.run.drive, &world.route) {
         (DriveKind::Route, Some(route)) => Box::new(RouteFollower::new(
@@ -31,7 +36,7 @@ fn run_world(name: &str, seconds: f64) -> Vec<Record> {
         )),
         _ => Box::new(HallwayDrive::default()),
     };
-    record(&world, controller.as_mut(), seconds)
+    record_with(&world, controller.as_mut(), seconds, config)
 }
 
 /// A simulated run's records.
@@ -301,13 +306,8 @@ fn a_lap_come_back_past_the_window_closes_on_the_truth_not_its_look_alike() {
 /// 0.52 and 1.7 m.
 #[test]
 fn a_lap_come_back_metres_off_is_confirmed_by_a_run_of_agreeing_holds() {
-    let world = World::load("hall-ring").unwrap();
-    let route = world.route.as_ref().unwrap();
-    let laps = world.run.laps;
-    let mut controller =
-        RouteFollower::new(RouteConfig::default(), route.waypoints.clone(), route.is_loop, laps);
     let config = SimConfig { odometry: OdometryConfig::default().scaled(3.0), ..SimConfig::default() };
-    let records = record_with(&world, &mut controller, 900.0, config);
+    let records = run_world_with("hall-ring", 900.0, config);
     let (mapper, truth, odo) = map_with(&records, 1, false);
     let (slam, odometry) = errors(&mapper, &truth, &odo);
     println!(
