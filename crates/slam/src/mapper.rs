@@ -264,6 +264,9 @@ pub struct MapperStats {
     pub loops_wide: usize,
     /// Of the closures accepted, those across a corridor only (nothing along it to match).
     pub loops_across: usize,
+    /// Of the closures accepted, those taken out again: a wide closure confirmed later put
+    /// their scans elsewhere.
+    pub loops_withdrawn: usize,
     /// Scans matched by refinement from the prediction alone ([`MapperOptions::quick_motion`]).
     pub quick_matches: usize,
     /// Intervals whose odometry was not a number or jumped ([`MapperOptions::odometry_jump`]).

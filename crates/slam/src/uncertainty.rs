@@ -134,6 +134,18 @@ impl Adjacency {
         }
     }
 
+    /// Takes out a closure [`add`](Self::add)ed before (one of them, if it was added twice).
+    pub fn remove(&mut self, edge: &Edge) {
+        let length = edge.measurement.x.hypot(edge.measurement.y);
+        for (at, other) in [(edge.from, edge.to), (edge.to, edge.from)] {
+            if let Some(list) = self.others.get_mut(at)
+                && let Some(i) = list.iter().position(|&(j, _, l)| j == other && l == length)
+            {
+                list.remove(i);
+            }
+        }
+    }
+
     /// Node `i`'s edges: the node at the other end, its uncertainty and length, and whether
     /// it is a step of the chain.
     fn edges(&self, i: usize) -> impl Iterator<Item = (usize, Uncertainty, f64, bool)> + '_ {
@@ -343,5 +355,41 @@ mod tests {
         assert!(closed.position < 0.05 * open.position, "{closed:?} vs {open:?}");
         // Through the closure: its weakest direction (10 cm) and one more step.
         assert!(closed.sigma().0 > 0.1 && closed.sigma().0 < 0.12, "{closed:?}");
+    }
+
+    #[test]
+    fn a_closure_taken_out_leaves_the_loop_open() {
+        let drift = Drift::default();
+        let mut graph = Adjacency::default();
+        chain(100, Pose2::new(1.0, 0.0, 0.0)).iter().for_each(|e| graph.add(e, &drift));
+        let open = graph.between(0, 100);
+        let closure = |to, x| Edge {
+            from: 0,
+            to,
+            measurement: Pose2::new(x, 0.0, 0.0),
+            information: diagonal(100.0, 400.0, 4000.0),
+            robust: true,
+        };
+        // Two closures between the same scans, and one elsewhere: taking one out leaves the
+        // other two.
+        graph.add(&closure(99, 0.5), &drift);
+        graph.add(&closure(99, 0.7), &drift);
+        graph.add(&closure(50, 0.2), &drift);
+        let closed = graph.between(0, 100).unwrap();
+        graph.remove(&closure(99, 0.5));
+        // The other, 0.2 m longer, is a little less sure.
+        let still = graph.between(0, 100).unwrap();
+        assert!(
+            still.position > closed.position && still.position < 1.01 * closed.position,
+            "{still:?} vs {closed:?}"
+        );
+        graph.remove(&closure(99, 0.7));
+        let halfway = graph.between(0, 100).unwrap();
+        assert!(halfway.position > 10.0 * closed.position, "{halfway:?} vs {closed:?}");
+        graph.remove(&closure(50, 0.2));
+        assert_eq!(graph.between(0, 100), open);
+        // One never added: nothing changes.
+        graph.remove(&closure(20, 0.3));
+        assert_eq!(graph.between(0, 100), open);
     }
 }

@@ -308,7 +308,7 @@ impl MapArgs {
         let s = mapper.stats();
         let span = first.zip(last).map_or(0.0, |(a, b)| b.secs_since(a));
         println!(
-            "mapped {} scans ({} key scans, {} matched without a search, {:.0} s of log) in {elapsed:.2} s ({:.0}× real time): {} loop closures accepted ({} agreeing with the graph, {} found in a wide window and confirmed, {} across a corridor only), {} rejected, {} weak matches, {} scans with too few points to match (the odometry's alone), {} odometry failures recovered; map {}×{} cells of {} m",
+            "mapped {} scans ({} key scans, {} matched without a search, {:.0} s of log) in {elapsed:.2} s ({:.0}× real time): {} loop closures accepted ({} agreeing with the graph, {} found in a wide window and confirmed, {} across a corridor only, {} withdrawn when a confirmed one put their scans elsewhere), {} rejected, {} weak matches, {} scans with too few points to match (the odometry's alone), {} odometry failures recovered; map {}×{} cells of {} m",
             s.scans,
             s.key_scans,
             s.quick_matches,
@@ -318,6 +318,7 @@ impl MapArgs {
             s.loops_settled,
             s.loops_wide,
             s.loops_across,
+            s.loops_withdrawn,
             s.loops_rejected,
             s.weak_matches,
             s.unmeasured,

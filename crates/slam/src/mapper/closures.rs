@@ -338,6 +338,7 @@ impl Mapper {
                 self.tentative = Some(t);
             }
             Some(t) if agrees => {
+                self.withdraw_contradicted(t.travel, found.correction);
                 self.push_edge(t.edge);
                 self.push_edge(found.edge);
                 self.stats.loops_accepted += 2;
@@ -347,6 +348,52 @@ impl Mapper {
             }
             _ => self.tentative = Some(found),
         }
+    }
+}
+
+impl Mapper {
+    /// The closures that put their scans elsewhere than a confirmed wide closure's
+    /// `correction` does, taken out of the graph before the confirmed pair joins it: those to
+    /// scans of the return it corrects, up to twice [`MapperOptions::loop_confirm_travel`]
+    /// before its first hold (at `held` metres of travel). They are matches in the online
+    /// window, taken while the graph was as far off as the confirmation says, that agreed with
+    /// it: look-alikes, each pinning the graph where it was, against the pair. Where they
+    /// disagree is judged in the directions each measures (across a corridor only, for one
+    /// across it), by [`MapperOptions::loop_confirm_agreement`].
+    ///
+    /// Ring-420m seed 1, the odometry turned 7°, a scan every 3 s: the lap came back down its
+    /// last corridor 2 m long into the corner it began at, and two window closures there put it
+    /// 2.4 m farther still, the corner's end wall on the wall one corridor over. The pair
+    /// confirmed round the corner moved the return 2.4 m across the first corridor; against
+    /// those two the optimisation slid the whole return 7.5 m along it, and that corridor was
+    /// mapped twice (2.08 m RMSE; 0.23 m with them withdrawn). Hall-ring seed 8's look-alike
+    /// at that corner came 13 m of travel before the pair's first hold.
+    fn withdraw_contradicted(&mut self, held: f64, correction: Pose2) {
+        let since = held - 2.0 * self.options.loop_confirm_travel;
+        let agree = self.options.loop_confirm_agreement;
+        let nodes = &self.nodes;
+        let mut withdrawn = Vec::new();
+        self.edges.retain(|e| {
+            if !e.robust || nodes[e.to].travel < since {
+                return true;
+            }
+            let implied = nodes[e.from].pose.compose(&e.measurement);
+            let corrected = correction.compose(&nodes[e.to].pose);
+            let r = implied.between(&corrected);
+            let xy = e.information.fixed_view::<2, 2>(0, 0).into_owned();
+            let strongest = xy.symmetric_eigenvalues().max();
+            let v = nalgebra::Vector2::new(r.x, r.y);
+            let apart = if strongest > 0.0 { (v.dot(&(xy * v)) / strongest).sqrt() } else { 0.0 };
+            let keep = apart <= agree.linear && normalize_angle(r.theta).abs() <= agree.angular;
+            if !keep {
+                withdrawn.push(*e);
+            }
+            keep
+        });
+        for e in &withdrawn {
+            self.adjacency.remove(e);
+        }
+        self.stats.loops_withdrawn += withdrawn.len();
     }
 }
 
@@ -768,6 +815,45 @@ mod tests {
         hold(&mut m, 2, 9);
         assert_eq!(m.tentative.as_ref().map(|t| (t.agreed, t.edge.from)), Some((0, 2)));
         assert_eq!(m.stats.loops_wide, 0);
+    }
+
+    #[test]
+    fn a_confirmed_pair_withdraws_the_window_closures_it_contradicts() {
+        // The return is one corridor over (2.4 m across the pass) in the graph, and three
+        // closures agreeing with the graph were taken there: one that pins its scan (0 → 7), one
+        // across the corridor (1 → 8), one that measures along it only (2 → 9); and one on the
+        // pass itself, long before (0 → 3).
+        let error = Pose2::new(0.0, 2.4, 0.0);
+        let mut m = a_straight_pass_and_its_return(error);
+        let agreeing = |m: &Mapper, from: usize, to: usize, information| Edge {
+            from,
+            to,
+            measurement: m.nodes[from].pose.between(&m.nodes[to].pose),
+            information,
+            robust: true,
+        };
+        let closures = [
+            agreeing(&m, 0, 7, diagonal(100.0, 100.0, 4000.0)),
+            agreeing(&m, 1, 8, diagonal(0.0, 100.0, 4000.0)),
+            agreeing(&m, 2, 9, diagonal(100.0, 0.0, 4000.0)),
+            agreeing(&m, 0, 3, diagonal(100.0, 100.0, 4000.0)),
+        ];
+        for e in closures {
+            m.push_edge(e);
+        }
+        // Two holds 2 m apart on the pass put the return where the truth has it.
+        let info = diagonal(400.0, 400.0, 4000.0);
+        for (j, k) in [(0, 10), (2, 11)] {
+            m.hold_for_confirmation(j, k, Pose2::new((k % 7) as f64, 0.2, 0.0), info);
+        }
+        assert_eq!((m.stats.loops_wide, m.stats.loops_withdrawn), (2, 2));
+        let closures: Vec<(usize, usize)> =
+            m.edges.iter().filter(|e| e.robust).map(|e| (e.from, e.to)).collect();
+        assert_eq!(closures, [(2, 9), (0, 3)], "the pinning and the across closures are withdrawn");
+        for k in 7..14 {
+            let p = m.nodes[k].pose;
+            assert!((p.x - (k % 7) as f64).hypot(p.y - 0.2) < 0.1, "scan {k} on the pass: {p:?}");
+        }
     }
 
     #[test]
