@@ -349,9 +349,7 @@ impl Mapper {
             _ => self.tentative = Some(found),
         }
     }
-}
 
-impl Mapper {
     /// The closures that put their scans elsewhere than a confirmed wide closure's
     /// `correction` does, taken out of the graph before the confirmed pair joins it: those to
     /// scans of the return it corrects, up to twice [`MapperOptions::loop_confirm_travel`]
