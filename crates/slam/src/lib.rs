@@ -30,6 +30,7 @@
 mod beams;
 pub mod calibration;
 mod cell_means;
+mod corners;
 pub mod distance;
 pub mod eval;
 pub mod graph;

@@ -14,6 +14,7 @@ use rfidbot_msgs::{LaserScan, Pose2, Time};
 use crate::beams::{BeamDirections, LaserFrame};
 use crate::calibration::{OdometryCalibration, SEGMENT_METRES};
 use crate::cell_means::{CellTable, cell_means};
+use crate::corners::Corners;
 use crate::graph::{Edge, diagonal, in_frame, optimize};
 use crate::likelihood::{LikelihoodField, Segment};
 use crate::local_field::LocalField;
@@ -504,7 +505,10 @@ impl Mapper {
     /// a point that lands there went through a wall and is scored as such (were it unknown,
     /// only the points short of a wall would count, and each would pull the scan onto the
     /// wall: forwards, approaching one).
-    /// Behind a wall, not past its end: the shadow falls along the wall's normal.
+    /// Behind a wall, not past its end: the shadow falls along the wall's normal. On a short
+    /// face that stands out of a wall towards the laser and ends free (a door jamb's), it is no
+    /// deeper than the sample is from the face's corner (but half a cell): behind a jamb is the
+    /// corridor beyond it, not wall (see `corners`).
     ///
     /// Walls: the [`wall_segments`](Self::wall_segments) sampled every half cell. A wall seen
     /// far away or at a grazing angle is a row of dots 10 cm to metres apart; a field of dots
@@ -521,8 +525,9 @@ impl Mapper {
         let step = ray_step(scan.angle_increment, o.resolution);
         let (frame, directions) = (LaserFrame::new(&laser), self.beams.of_scan(scan));
         // Each wall segment with the half cells it is sampled in.
-        let segments: Vec<(Segment, f64, usize)> = self
-            .wall_segments(scan, &usable)
+        let wall_segments = self.wall_segments(scan, &usable);
+        let corners = Corners::of(&wall_segments, [laser.x, laser.y]);
+        let segments: Vec<(Segment, f64, usize)> = wall_segments
             .into_iter()
             .map(|(a, b)| {
                 let length = (b[0] - a[0]).hypot(b[1] - a[1]);
@@ -544,7 +549,7 @@ impl Mapper {
             };
             seen.push(([laser.x, laser.y], frame.point(length, directions[i])));
         }
-        for ((a, b), length, steps) in segments {
+        for (k, ((a, b), length, steps)) in segments.into_iter().enumerate() {
             seen.push((a, b));
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
             // Away from the laser: along the normal, or the beam for a lone reading.
@@ -561,7 +566,8 @@ impl Mapper {
             for i in 0..=steps {
                 let t = i as f64 / steps as f64;
                 let p = [a[0] + t * dx, a[1] + t * dy];
-                seen.push((p, [p[0] + nx * shadow, p[1] + ny * shadow]));
+                let depth = shadow.min(corners.distance(k, p).max(half));
+                seen.push((p, [p[0] + nx * depth, p[1] + ny * depth]));
                 walls.push(p);
             }
         }

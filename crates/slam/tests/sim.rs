@@ -251,13 +251,15 @@ fn short_intervals_are_matched_without_the_search() {
 /// 7° or 30° learnt no drift at all. Now the bar is the odometry's over a segment (for a turn
 /// it could have made there). Turned 30°, fewer matches pass even that (a match's Hessian is
 /// larger where the walls lie along the grid): after two laps about half the drift is learnt
-/// (−0.0021 rad/m; a quarter, −0.0010, while the distance was asked each interval's bar),
-/// which is what the last bound holds. The distance was asked each interval's bar until the
-/// twenty-sixth session: 3.8 m of segments aligned, none turned 7° or 30° (×1.0000); now
-/// 14–38 m, and ×0.9926–0.9951 where the odometry's is ×0.9909. Turned 30°, most of those 38 m
-/// are passed by the bilinear gradient's share along walls that lie across the grid (a tenth
-/// of the information across them), where the match mostly repeats the prediction: hence
-/// ×0.9951, inside the scale bound by 0.0013 (docs/BENCHMARKS.md, twenty-ninth session).
+/// (−0.0018 rad/m, −0.0021 before jamb corners thinned their shadows; a quarter, −0.0010,
+/// while the distance was asked each interval's bar), which is what the last bound holds. The
+/// distance was asked each interval's bar until the twenty-sixth session: 3.8 m of segments
+/// aligned, none turned 7° or 30° (×1.0000); now 13–38 m, and ×0.9925–0.9954 where the
+/// odometry's is ×0.9909. Turned 30°, most of those 38 m are passed by the bilinear gradient's
+/// share along walls that lie across the grid (a tenth of the information across them), where
+/// the match mostly repeats the prediction: hence ×0.9954 (×0.9951 before jamb corners),
+/// inside the scale bound by 0.0010 (docs/BENCHMARKS.md, twenty-ninth and thirty-second
+/// sessions).
 #[test]
 fn the_drift_and_the_distance_are_learnt_whichever_way_the_building_lies_on_the_grid() {
     let laps = laps_of_seed_test3(2);
@@ -367,6 +369,26 @@ fn perfect_odometry_stays_perfect_along_bare_corridors_seen_through_wide_beams()
     );
     assert!(slam.rmse < 0.2, "perfect odometry mapped {:.3} m off", slam.rmse);
     assert!((mapped / driven - 1.0).abs() < 0.002, "mapped {mapped:.2} m of {driven:.2} m");
+}
+
+/// The same along hall-ring's corridors, a URG's scan a second, the calibration off: door
+/// jambs stand 25 cm out of the walls every 3–9 m, and each hid a stretch of wall beyond it
+/// that the shadows at its base called seen. A nearer scan's points on that stretch were pulled
+/// forward, to where the map saw the wall again: over these 209 m the path came out 0.79 % long
+/// (over the whole log 0.76 %, 0.33 m ATE). The shadows thin towards a jamb's base: +0.38 %
+/// (+0.25 %, 0.14 m).
+#[test]
+fn perfect_odometry_is_not_pulled_forward_past_door_jambs() {
+    let records = run_world("hall-ring", 600.0);
+    let options = MapperOptions { calibrate_odometry: false, ..MapperOptions::default() };
+    let (mapper, truth, _) = added(&records, 10, true, |_, p| p, options);
+    let path: Vec<Stamped> = poses(&mapper);
+    let (mapped, driven) = (path_length(&path), path_length(&truth));
+    println!(
+        "perfect odometry, {driven:.1} m of hall-ring a scan a second: mapped {mapped:.2} m ({:+.2} %)",
+        100.0 * (mapped / driven - 1.0)
+    );
+    assert!((mapped / driven - 1.0).abs() < 0.0055, "mapped {mapped:.2} m of {driven:.2} m");
 }
 
 /// An odometry that misses 1.2 rad of turn (a wheel slipping in a turn on the spot):
