@@ -52,7 +52,9 @@ impl Corners {
             let continues = i > 0 && a != b && segments[i - 1].1 == a && segments[i - 1].0 != a;
             if !continues {
                 mark_jambs(&vertices, laser, &mut corner[first..i]);
-                (first, vertices) = (i, vec![a]);
+                first = i;
+                vertices.clear();
+                vertices.push(a);
             }
             if a != b {
                 vertices.push(b);
@@ -105,33 +107,37 @@ fn mark_jambs(vertices: &[[f64; 2]], laser: [f64; 2], corner: &mut [Option<[f64;
 /// half at one vertex in a hundred.
 fn vertex_corners(vertices: &[[f64; 2]], laser: [f64; 2]) -> Vec<(usize, bool)> {
     let gap = |a: [f64; 2], b: [f64; 2]| (b[0] - a[0]).hypot(b[1] - a[1]);
-    // The mean of the vertices from `i` on (`step` 1) or back (`step` -1) whose distance from
-    // vertex `i` is in `from..to`, up to the first that is `to` or more away.
-    let mean = |i: usize, step: isize, from: f64, to: f64| -> Option<[f64; 2]> {
-        let (mut sum, mut n) = ([0.0, 0.0], 0.0);
+    // The means of the vertices from `i` on (`step` 1) or back (`step` -1) whose distance from
+    // vertex `i` is under `reach / 2`, up to the first that is not, and from `reach` to
+    // `2 * reach`, up to the first that is farther: one walk for both.
+    let means = |i: usize, step: isize, reach: f64| -> Option<([f64; 2], [f64; 2])> {
+        let (mut near, mut far) = (([0.0, 0.0], 0.0), ([0.0, 0.0], 0.0));
+        let mut near_open = true;
         let mut j = i as isize;
         while j >= 0 && (j as usize) < vertices.len() {
-            let d = gap(vertices[i], vertices[j as usize]);
-            if d >= to {
+            let p = vertices[j as usize];
+            let d = gap(vertices[i], p);
+            if d >= 2.0 * reach {
                 break;
             }
-            if d >= from {
-                sum = [sum[0] + vertices[j as usize][0], sum[1] + vertices[j as usize][1]];
-                n += 1.0;
+            if d < reach / 2.0 && near_open {
+                near = ([near.0[0] + p[0], near.0[1] + p[1]], near.1 + 1.0);
+            } else {
+                near_open = false;
+            }
+            if d >= reach {
+                far = ([far.0[0] + p[0], far.0[1] + p[1]], far.1 + 1.0);
             }
             j += step;
         }
-        (n > 0.0).then(|| [sum[0] / n, sum[1] / n])
+        let mean = |(sum, n): ([f64; 2], f64)| [sum[0] / n, sum[1] / n];
+        (near.1 > 0.0 && far.1 > 0.0).then(|| (mean(near), mean(far)))
     };
     // Each vertex's turn, where the polyline reaches far enough either side of it.
     let mut turns: Vec<(usize, f64, bool)> = Vec::new();
     for (i, &vertex) in vertices.iter().enumerate() {
         let reach = REACH.max(REACH_PER_M * gap(laser, vertex));
-        let (Some(u), Some(w)) = (mean(i, -1, reach, 2.0 * reach), mean(i, 1, reach, 2.0 * reach)) else {
-            continue;
-        };
-        let (Some(before), Some(after)) = (mean(i, -1, 0.0, reach / 2.0), mean(i, 1, 0.0, reach / 2.0))
-        else {
+        let (Some((before, u)), Some((after, w))) = (means(i, -1, reach), means(i, 1, reach)) else {
             continue;
         };
         // About the vertex: the mean of its two sides' means (each counts the vertex).

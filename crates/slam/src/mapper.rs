@@ -505,9 +505,9 @@ impl Mapper {
     /// a point that lands there went through a wall and is scored as such (were it unknown,
     /// only the points short of a wall would count, and each would pull the scan onto the
     /// wall: forwards, approaching one).
-    /// Behind a wall, not past its end: the shadow falls along the wall's normal. On a short
-    /// face that stands out of a wall towards the laser and ends free (a door jamb's), it is no
-    /// deeper than the sample is from the face's corner (but half a cell): behind a jamb is the
+    /// Behind a wall, not past its end: the shadow falls along the wall's normal. Next to a
+    /// door jamb's base (a corner that opens towards the laser, a short face beside it), it is
+    /// no deeper than the sample is from that corner (but half a cell): behind a jamb is the
     /// corridor beyond it, not wall (see `corners`).
     ///
     /// Walls: the [`wall_segments`](Self::wall_segments) sampled every half cell. A wall seen
