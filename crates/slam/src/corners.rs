@@ -185,15 +185,20 @@ mod tests {
             .collect()
     }
 
+    /// Points every 2 cm along a wall from `a` to `corner` and on to `b`, `b` included.
+    fn bent(a: [f64; 2], corner: [f64; 2], b: [f64; 2]) -> Vec<[f64; 2]> {
+        let mut points = line(a, corner, 0.02);
+        points.extend(line(corner, b, 0.02));
+        points.push(b);
+        points
+    }
+
     /// A corridor wall, a door jamb standing 25 cm out of it, seen from down the corridor: the
     /// jamb's base is a jamb corner, and both the jamb's face and the wall before it are
     /// measured from it; a straight wall has none.
     #[test]
     fn a_jambs_base_is_a_jamb_corner() {
-        let mut points = line([1.0, 1.0], [3.0, 1.0], 0.02);
-        points.extend(line([3.0, 1.0], [3.0, 0.75], 0.02));
-        points.push([3.0, 0.75]);
-        let segments = polyline(&points);
+        let segments = polyline(&bent([1.0, 1.0], [3.0, 1.0], [3.0, 0.75]));
         let corners = Corners::of(&segments, LASER);
         let last = segments.len() - 1;
         assert!((corners.distance(last, [3.0, 0.75]) - 0.25).abs() < 0.021);
@@ -209,14 +214,10 @@ mod tests {
     /// face on a wall the beams did not join to the room is measured from its own base.
     #[test]
     fn a_rooms_corner_is_no_jambs() {
-        let mut room = line([0.0, 0.0], [1.0, 0.0], 0.02);
-        room.extend(line([1.0, 0.0], [1.0, 1.0], 0.02));
-        let mut segments = polyline(&room);
+        let mut segments = polyline(&bent([0.0, 0.0], [1.0, 0.0], [1.0, 1.0]));
         let from = segments.len();
         segments.push(([5.0, 5.0], [5.0, 5.0]));
-        let mut jamb = line([6.0, 1.0], [7.0, 1.0], 0.02);
-        jamb.extend(line([7.0, 1.0], [7.0, 0.6], 0.02));
-        segments.extend(polyline(&jamb));
+        segments.extend(polyline(&bent([6.0, 1.0], [7.0, 1.0], [7.0, 0.6])));
         let corners = Corners::of(&segments, LASER);
         assert!((0..=from).all(|i| corners.distance(i, segments[i].0).is_infinite()));
         let end = segments.len() - 1;
@@ -228,10 +229,7 @@ mod tests {
     /// at the laser, the wall is behind both faces, and they keep their shadow.
     #[test]
     fn a_walls_end_is_no_jamb() {
-        let mut points = line([1.0, 1.0], [3.0, 1.0], 0.02);
-        points.extend(line([3.0, 1.0], [3.0, 1.1], 0.02));
-        points.push([3.0, 1.1]);
-        let segments = polyline(&points);
+        let segments = polyline(&bent([1.0, 1.0], [3.0, 1.0], [3.0, 1.1]));
         let corners = Corners::of(&segments, [4.0, 0.0]);
         assert!((0..segments.len()).all(|i| corners.distance(i, segments[i].1).is_infinite()));
     }
