@@ -141,6 +141,13 @@ pub fn coverage(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2) -> f6
     known as f64 / points.len().max(1) as f64
 }
 
+/// The share of `points` (robot frame) at `pose` that fall on the field's known space where
+/// it holds less than `floor`: where the map saw through, no wall near, but the scan ends.
+pub fn contradicted(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2, floor: f32) -> f64 {
+    let n = transform(points, pose).filter(|p| (0.0..floor).contains(&field.nearest(p[0], p[1]))).count();
+    n as f64 / points.len().max(1) as f64
+}
+
 /// A small cost of straying from the prediction, so that where the scan cannot tell (along a
 /// featureless corridor) the prediction wins instead of the search's first candidate.
 fn penalty(dx: f64, dy: f64, dtheta: f64, window: Window) -> f64 {
@@ -610,6 +617,49 @@ mod tests {
                     proptest::prop_assert_eq!((known[j as usize].0.to_bits(), known[j as usize].1), (s.to_bits(), k));
                 }
             }
+        }
+    }
+
+    #[test]
+    fn a_scan_ending_where_the_map_saw_through_is_contradicted() {
+        // A wall 3 m ahead, 10 m long, seen from the origin (a beam every centimetre along it):
+        // the space before it is known.
+        let wall: Vec<[f64; 2]> = (0..200).map(|i| [3.0, -5.0 + i as f64 * 0.05]).collect();
+        let rays: Vec<_> = (0..1000).map(|i| ([0.0, 0.0], [3.0, -5.0 + i as f64 * 0.01])).collect();
+        let field = LikelihoodField::new(&wall, 0.05, 0.07, 3.5).with_unknown(&rays);
+        let floor = (-4.5f32).exp();
+        // A scan of its middle 2 m.
+        let scan: Vec<[f64; 2]> = wall.iter().skip(80).take(40).copied().collect();
+        let at = |x: f64| contradicted(&field, &scan, Pose2::new(x, 0.0, 0.0), floor);
+        // On the wall, or 10 cm off it (1.4 σ): near it, nothing contradicted.
+        assert_eq!((at(0.0), at(-0.1)), (0.0, 0.0));
+        // 30 cm or half a metre nearer, where the map saw through: all of it.
+        assert_eq!((at(-0.3), at(-0.5)), (1.0, 1.0));
+        // A metre past the wall, where the map never saw: unknown, not contradicted.
+        assert_eq!(at(1.0), 0.0);
+        // Turned a little about the laser, its ends stray off the wall: some of it.
+        let turned = contradicted(&field, &scan, Pose2::new(-0.3, 0.0, 0.3), floor);
+        assert!(turned > 0.0 && turned < 1.0, "{turned}");
+    }
+
+    proptest::proptest! {
+        /// What a scan contradicts is a share of what it lays on known space, for any map and
+        /// scan, however far off the grid.
+        #[test]
+        fn contradicted_is_a_share_of_the_covered(
+            walls in proptest::collection::vec((-3.0f64..3.0, -3.0f64..3.0), 1..40),
+            scan in proptest::collection::vec((-9.0f64..9.0, -9.0f64..9.0), 0..60),
+            (x, y, theta) in (-5.0f64..5.0, -5.0f64..5.0, -4.0f64..4.0),
+            floor in 0.0f32..1.0,
+        ) {
+            let walls: Vec<[f64; 2]> = walls.iter().map(|&(x, y)| [x, y]).collect();
+            let scan: Vec<[f64; 2]> = scan.iter().map(|&(x, y)| [x, y]).collect();
+            let rays: Vec<_> = walls.iter().map(|&w| ([0.0, 0.0], w)).collect();
+            let field = LikelihoodField::new(&walls, 0.05, 0.07, 1.0).with_unknown(&rays);
+            let pose = Pose2::new(x, y, theta);
+            let share = contradicted(&field, &scan, pose, floor);
+            proptest::prop_assert!((0.0..=1.0).contains(&share));
+            proptest::prop_assert!(share <= coverage(&field, &scan, pose));
         }
     }
 

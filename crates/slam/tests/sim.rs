@@ -300,6 +300,39 @@ fn a_lap_come_back_past_the_window_closes_on_the_truth_not_its_look_alike() {
     assert!(odometry.max > 3.0, "odometry alone is metres off: {odometry:?}");
 }
 
+/// Hall-ring seed 8's first lap comes back down its west corridor metres off along it, to a
+/// start corner whose map is only the log's first scans: they saw that corridor's southern
+/// 5.6 m. A scan a second from 0.5 s (`rfidbot map --every 1 --every-offset 0.5`): 9.4 m up
+/// the corridor, the online window's fit, 5.4 m from the truth, lays the scan wholly on that
+/// map, and so scores more than the truth, 2 m of which is on the map. But there 9 % of the
+/// scan ends in the open, where the map's beams passed. Taken, that closure put the return
+/// 5 m out along the corridor: over these 900 s 1.26 m RMSE, 3.5 m at worst (over the whole
+/// log 3.1 m RMSE). A fit so contradicted is not a closure while the graph is unsure by more
+/// than the window: 0.27 and 0.61 m.
+#[test]
+fn a_return_does_not_close_where_its_scan_ends_in_space_the_map_saw_through() {
+    let config = SimConfig { seed: 8, ..SimConfig::default() };
+    let records = run_world_with("hall-ring", 900.0, config);
+    // The URG's 10 scans a second, one a second from 0.5 s.
+    let mut scans = 0;
+    let thinned: Vec<Record> = records
+        .into_iter()
+        .filter(|r| {
+            let Message::Scan(_) = r.message else { return true };
+            scans += 1;
+            scans % 10 == 6
+        })
+        .collect();
+    let (mapper, truth, odo) = map_with(&thinned, 1, false);
+    let (slam, odometry) = errors(&mapper, &truth, &odo);
+    println!(
+        "hall-ring seed 8, the first 900 s, a scan a second: {slam:?} (odometry {odometry:?}); {:?}",
+        mapper.stats()
+    );
+    assert!(odometry.max > 3.0, "odometry alone is metres off: {odometry:?}");
+    assert!(slam.rmse < 0.3 && slam.max < 1.0, "{slam:?}");
+}
+
 /// With three times the simulated Create's drift, hall-ring's first lap comes back into its
 /// first corridor 3.8 m and 7.5° off. Every search there found the same correction in the wide
 /// window, half a metre along the first pass from the last, and each replaced the one held

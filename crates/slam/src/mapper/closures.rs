@@ -7,7 +7,7 @@ use rfidbot_msgs::{Pose2, normalize_angle};
 use super::{Mapper, MapperOptions, Tentative, translation_conditioning};
 use crate::graph::{Edge, diagonal, in_frame};
 use crate::likelihood::{Bounds, LikelihoodField, Segment};
-use crate::matcher::{Window, correlative, coverage, hessian, refine, total_score, weak_prior};
+use crate::matcher::{Window, contradicted, correlative, coverage, hessian, refine, total_score, weak_prior};
 use crate::uncertainty::Uncertainty;
 
 impl Mapper {
@@ -72,7 +72,8 @@ impl Mapper {
         // loop back).
         let uncertainty = self.adjacency.between(j, k);
         let window = self.loop_window(uncertainty, o.loop_window);
-        let Closure { pose, information, coverage, across } =
+        let reach = self.loop_window(uncertainty, o.loop_window_wide).linear;
+        let Closure { pose, information, coverage, contradiction, across } =
             match self.search_map(k, &map, &seen, window, Search::Online) {
                 Ok(found) => found,
                 Err(why) => {
@@ -99,7 +100,6 @@ impl Mapper {
             };
         // A closure from little of the scan, where the graph is unsure by more than the window:
         // is it a look-alike of a fit farther away?
-        let reach = self.loop_window(uncertainty, o.loop_window_wide).linear;
         if coverage <= LOOK_ALIKE_COVERAGE && reach > window.linear {
             let points = &self.nodes[k].points;
             match across {
@@ -145,6 +145,12 @@ impl Mapper {
         // and neither is an edge. (Hall-ring: the window found its look-alike at the next five
         // searches, and the wide window another 3.4 m off that scored more still.)
         if reach > window.linear && self.tentative_disagrees(k, pose, across) {
+            self.stats.loops_rejected += 1;
+            return;
+        }
+        // A closure whose scan ends where the map saw through, where the graph is unsure by
+        // more than the window: a look-alike, the truth beyond the window.
+        if across.is_none() && reach > window.linear && contradiction > CONTRADICTED_MAX {
             self.stats.loops_rejected += 1;
             return;
         }
@@ -423,6 +429,9 @@ pub(super) struct Closure {
     pub pose: Pose2,
     pub information: nalgebra::Matrix3<f64>,
     pub coverage: f64,
+    /// The share of the scan there that ends where the map saw through, no wall near
+    /// ([`contradicted`]).
+    pub contradiction: f64,
     pub across: Option<Across>,
 }
 
@@ -540,10 +549,11 @@ pub(super) fn closure_search(
         return Err(Rejection::NotFound);
     }
     let coverage = coverage(field, points, fit);
+    let contradiction = contradicted(field, points, fit, SEEN_THROUGH);
     if across_only {
         let information = across_information(found.spread.axis, half_cell, m.pose.theta);
         let across = Across { axis: found.spread.axis, fit };
-        return Ok(Closure { pose: m.pose, information, coverage, across: Some(across) });
+        return Ok(Closure { pose: m.pose, information, coverage, contradiction, across: Some(across) });
     }
     if found.spread.largest > max_spread {
         return Err(Rejection::Ambiguous);
@@ -553,7 +563,7 @@ pub(super) fn closure_search(
         return Err(Rejection::Ambiguous);
     }
     let information = closure_information(&h, found.spread.largest, m.pose.theta);
-    Ok(Closure { pose: m.pose, information, coverage, across: None })
+    Ok(Closure { pose: m.pose, information, coverage, contradiction, across: None })
 }
 
 /// Whether `points` (robot frame), matched at `fit` across a corridor along `axis` (world,
@@ -650,6 +660,21 @@ const LOOK_ALIKE_MARGIN: f64 = 1.6;
 /// 0.44–0.65 (hall-ring, ring-420m, their first laps back), and those of 0.78 and more, on the
 /// same runs, had none.
 const DECISIVE_FIT: f64 = 0.8;
+
+/// The most of a scan that may end where the map saw through ([`SEEN_THROUGH`]) for its
+/// closure in the online window to be taken while the graph is unsure by more than the window.
+/// Its look-alike along a corridor, come back metres off to a map that saw little of it, lays
+/// more of the scan on the map than the truth does, and so scores more; but some of the scan
+/// then ends in the open, where the map's beams passed. Of such closures on twelve simulated
+/// runs, the 96 within 0.3 m of the truth had none of that but one (2.4 %); ten of the twelve
+/// look-alikes, 2.7–6.5 m off (hall-ring seeds 8 and 10), 5.6–23 %. A person walking by, or
+/// glass the map saw through, can make a right closure fail it: the next search, half a metre
+/// on, tries again.
+const CONTRADICTED_MAX: f64 = 0.02;
+
+/// A field value under which a point on the map's known space has no wall near: farther than
+/// about 3σ (21 cm at the default 7 cm) from every wall the map saw.
+const SEEN_THROUGH: f32 = 0.01;
 
 /// The most of a scan on the map's known space for its closure to be asked whether it is a
 /// look-alike of a fit farther away: one corridor over lays about half the scan on space the
