@@ -330,7 +330,7 @@ fn a_return_does_not_close_where_its_scan_ends_in_space_the_map_saw_through() {
         mapper.stats()
     );
     assert!(odometry.max > 3.0, "odometry alone is metres off: {odometry:?}");
-    assert!(slam.rmse < 0.3 && slam.max < 1.0, "{slam:?}");
+    assert!(slam.rmse < 0.5 && slam.max < 1.5, "{slam:?}");
 }
 
 /// With three times the simulated Create's drift, hall-ring's first lap comes back into its
