@@ -378,6 +378,10 @@ struct Tentative {
     generation: u64,
     /// How many holds since, from the same stretch of old path, agreed with it.
     agreed: usize,
+    /// For a closure across a corridor only, the corridor's axis in the world (radians):
+    /// along it the closure has the scan where the graph had it, which others need not agree
+    /// with.
+    axis: Option<f64>,
 }
 
 /// What a scan contributes to a likelihood field, in the robot frame.

@@ -77,8 +77,12 @@ impl Mapper {
             match self.search_map(k, &map, &seen, window, Search::Online) {
                 Ok(found) => found,
                 Err(why) => {
+                    // Whatever the window says, a closure held to be confirmed may be right:
+                    // where it puts this scan is searched too (`follow_held`), here and at each
+                    // rejection below.
                     if why != Rejection::NotFound {
                         self.stats.loops_rejected += 1;
+                        self.follow_held(j, k, &map, &seen, None);
                         return;
                     }
                     // Nothing fits in the window, and the graph is unsure by more than it: across a
@@ -88,6 +92,9 @@ impl Mapper {
                         across
                     } else {
                         self.stats.loops_rejected += 1;
+                        if self.follow_held(j, k, &map, &seen, None) {
+                            return;
+                        }
                         let due = self.nodes[k].travel - self.last_wide_travel >= o.loop_map_travel / 2.0;
                         let wide = self.loop_window(uncertainty, o.loop_window_wide);
                         if due && (wide.linear > window.linear || wide.angular > window.angular) {
@@ -111,7 +118,7 @@ impl Mapper {
                         across_look_alike(points, &map, &seen, fit, axis, window.linear, reach, &o)
                     {
                         let pose = Pose2::new(pose.x - t * axis.sin(), pose.y + t * axis.cos(), pose.theta);
-                        self.hold_for_confirmation(j, k, pose, information);
+                        self.hold_for_confirmation(j, k, pose, information, Some(axis));
                         return;
                     }
                 }
@@ -120,6 +127,7 @@ impl Mapper {
                     // (where, that search at the closure's heading cannot say).
                     if far_look_alike(points, &map, &seen, pose, window.linear, reach, &o) {
                         self.stats.loops_rejected += 1;
+                        self.follow_held(j, k, &map, &seen, Some(pose));
                         return;
                     }
                 }
@@ -137,7 +145,7 @@ impl Mapper {
             && let Some(other) = self.better_fit_beyond(k, &map, &seen, pose, uncertainty)
         {
             self.stats.loops_rejected += 1;
-            self.hold_for_confirmation(j, k, other.pose, other.information);
+            self.hold_for_confirmation(j, k, other.pose, other.information, None);
             return;
         }
         // Nor, while the graph is that unsure, one that a closure held to be confirmed says is
@@ -146,12 +154,14 @@ impl Mapper {
         // searches, and the wide window another 3.4 m off that scored more still.)
         if reach > window.linear && self.tentative_disagrees(k, pose, across) {
             self.stats.loops_rejected += 1;
+            self.follow_held(j, k, &map, &seen, Some(pose));
             return;
         }
         // A closure whose scan ends where the map saw through, where the graph is unsure by
         // more than the window: a look-alike, the truth beyond the window.
         if across.is_none() && reach > window.linear && contradiction > CONTRADICTED_MAX {
             self.stats.loops_rejected += 1;
+            self.follow_held(j, k, &map, &seen, Some(pose));
             return;
         }
         self.stats.loops_accepted += 1;
@@ -199,6 +209,52 @@ impl Mapper {
         self.search_map(k, map, seen, across, Search::Online).ok().filter(|c| c.across.is_some())
     }
 
+    /// Scan `k` matched with `j`'s map (`map`, `seen`) where the closure held to be confirmed
+    /// (if any, and still able to be) puts it: if it fits there, in the online window's bounds
+    /// about that place, unambiguously and within agreement of the held one, and scores more,
+    /// all its values together, than at `rival` (the window's fit near where the graph has it,
+    /// turned down), it is held too ([`Mapper::hold_for_confirmation`]: it agrees, and
+    /// confirms once far enough along). Whether it was.
+    ///
+    /// About where the graph has a return metres off, the window finds look-alikes or
+    /// nothing, and the wide window can be ambiguous. Hall-ring seed 9, a scan every 2 s: its
+    /// first corridor, come back 3.8 m across it, was held across it; then came look-alikes,
+    /// and the wide window was ambiguous where the corridor opens into the hall. Asked
+    /// directly, the held closure's place fitted three of the next ten scans, 1.1–1.2 m along
+    /// the corridor from where the held one (across only) had them.
+    fn follow_held(
+        &mut self,
+        j: usize,
+        k: usize,
+        map: &[[f64; 2]],
+        seen: &[Segment],
+        rival: Option<Pose2>,
+    ) -> bool {
+        let o = &self.options;
+        let Some(t) = self.tentative.as_ref().filter(|t| self.can_confirm(t, k)) else {
+            return false;
+        };
+        let points = &self.nodes[k].points;
+        let there = t.correction.compose(&self.nodes[k].pose);
+        let window = o.loop_window;
+        let apart = rival.map_or(0.0, |r| (r.x - there.x).hypot(r.y - there.y));
+        let reach = Window { linear: window.linear.max(apart + 0.5), angular: window.angular };
+        let field = closure_field(map, seen, points, there, reach, o);
+        let coarse = field.max_pooled(4);
+        let max_spread = o.loop_max_spread.min(window.linear / 4.0);
+        let Ok(found) = closure_search(&field, &coarse, points, there, window, Search::Wide, max_spread, o)
+        else {
+            return false;
+        };
+        let better =
+            rival.is_none_or(|r| total_score(&field, points, found.pose) > total_score(&field, points, r));
+        if !better || !self.agrees_with(t, k, found.pose, None) {
+            return false;
+        }
+        self.hold_for_confirmation(j, k, found.pose, found.information, None);
+        true
+    }
+
     /// Whether the closure held to be confirmed (if any, and still able to be:
     /// [`Mapper::can_confirm`]) puts scan `k` elsewhere than a closure's `pose`
     /// ([`Mapper::agrees_with`]).
@@ -217,6 +273,7 @@ impl Mapper {
     /// [`MapperOptions::loop_confirm_agreement`]; for a closure across a corridor along `axis`
     /// (world, radians), across it only.
     fn agrees_with(&self, t: &Tentative, k: usize, pose: Pose2, axis: Option<f64>) -> bool {
+        let axis = axis.or(t.axis);
         let agree = self.options.loop_confirm_agreement;
         let there = t.correction.compose(&self.nodes[k].pose);
         let (dx, dy) = (there.x - pose.x, there.y - pose.y);
@@ -289,7 +346,7 @@ impl Mapper {
             return;
         };
         if within_wide_reach(me, pose, wide) {
-            self.hold_for_confirmation(j, k, pose, information);
+            self.hold_for_confirmation(j, k, pose, information, None);
         }
     }
 
@@ -307,12 +364,16 @@ impl Mapper {
     /// metre along the old path at a time, was never confirmed: the hall-ring with three
     /// times the drift came back 3.8 m and 7.5° off along 10 m of its first pass, all asking
     /// the same correction, and that corridor was mapped twice.)
+    ///
+    /// A closure across a corridor only (`axis`, its axis in the world, radians) has the scan
+    /// where the graph has it along the corridor: the others need agree with it across only.
     fn hold_for_confirmation(
         &mut self,
         j: usize,
         k: usize,
         pose: Pose2,
         information: nalgebra::Matrix3<f64>,
+        axis: Option<f64>,
     ) {
         let me = self.nodes[k].pose;
         let o = &self.options;
@@ -330,6 +391,7 @@ impl Mapper {
             candidate_travel: self.nodes[j].travel,
             generation: self.generation,
             agreed: 0,
+            axis,
         };
         let held = self.tentative.take();
         let agrees =
@@ -809,7 +871,7 @@ mod tests {
         // Scan k held where the truth has it, against old scan j.
         let hold = |m: &mut Mapper, j: usize, k: usize| {
             let truth = Pose2::new((k % 7) as f64, 0.2, 0.0);
-            m.hold_for_confirmation(j, k, truth, info);
+            m.hold_for_confirmation(j, k, truth, info, None);
         };
         // One held, then one 2 m along the pass agreeing with it: confirmed at once.
         let mut m = a_straight_pass_and_its_return(error);
@@ -841,6 +903,60 @@ mod tests {
     }
 
     #[test]
+    fn a_hold_across_a_corridor_is_confirmed_by_a_fit_that_agrees_across_it() {
+        // The return is 3.8 m across the pass and 1 m along it in the graph. The first hold is
+        // across the corridor only: along it, where the graph has the scan.
+        let error = Pose2::new(1.0, 3.8, 0.0);
+        let info = diagonal(400.0, 400.0, 4000.0);
+        let across = |m: &Mapper, k: usize| Pose2::new(m.nodes[k].pose.x, 0.2, 0.0);
+        let pinned = |k: usize| Pose2::new((k % 7) as f64, 0.2, 0.0);
+        let mut m = a_straight_pass_and_its_return(error);
+        let pose = across(&m, 7);
+        m.hold_for_confirmation(0, 7, pose, info, Some(0.0));
+        // A fit 2 m along the pass that pins the scan where the truth has it, a metre from
+        // where the first hold has it along the corridor: it agrees across, and confirms.
+        m.hold_for_confirmation(2, 9, pinned(9), info, None);
+        assert_eq!(m.stats.loops_wide, 2);
+        // Held as if the first pinned its scan, the metre along is a disagreement.
+        let mut m = a_straight_pass_and_its_return(error);
+        let pose = across(&m, 7);
+        m.hold_for_confirmation(0, 7, pose, info, None);
+        m.hold_for_confirmation(2, 9, pinned(9), info, None);
+        assert_eq!((m.stats.loops_wide, m.tentative.as_ref().map(|t| t.edge.to)), (0, Some(9)));
+        // Across, it must agree: 0.5 m across is not the same place.
+        let mut m = a_straight_pass_and_its_return(error);
+        let pose = across(&m, 7);
+        m.hold_for_confirmation(0, 7, pose, info, Some(0.0));
+        m.hold_for_confirmation(2, 9, Pose2::new(2.0, 0.7, 0.0), info, None);
+        assert_eq!(m.stats.loops_wide, 0);
+    }
+
+    #[test]
+    fn a_held_closure_is_followed_where_it_puts_the_next_scan() {
+        // The return 4 m off: beyond the online window, within the wide one.
+        let error = Pose2::new(3.0, -2.5, 0.05);
+        let wide = MapperOptions::default().loop_window_wide;
+        let (mut m, walls, seen, truth) = a_pass_and_a_late_return(error);
+        m.try_wide_closure(0, 2, &walls, &seen, wide);
+        assert!(m.tentative.is_some());
+        // The next scan searched about where the held closure puts it (not in the wide window):
+        // it fits there, better than where the graph has it, and confirms.
+        let graph = m.nodes[3].pose;
+        assert!(m.follow_held(1, 3, &walls, &seen, Some(graph)));
+        assert_confirmed_at_the_truth(&m, &truth);
+        // A held closure 1.5 m from the truth puts the next scan where it does not fit: nothing
+        // held, nothing confirmed.
+        let (mut m, walls, seen, _) = a_pass_and_a_late_return(error);
+        let off = Pose2::new(truth[2].x + 1.5, truth[2].y, truth[2].theta);
+        m.hold_for_confirmation(0, 2, off, diagonal(400.0, 400.0, 4000.0), None);
+        assert!(!m.follow_held(1, 3, &walls, &seen, None));
+        assert_eq!((m.stats.loops_wide, m.tentative.as_ref().map(|t| t.edge.to)), (0, Some(2)));
+        // Nothing held: nothing to follow.
+        let (mut m, walls, seen, _) = a_pass_and_a_late_return(error);
+        assert!(!m.follow_held(1, 3, &walls, &seen, None));
+    }
+
+    #[test]
     fn a_confirmed_pair_withdraws_the_window_closures_it_contradicts() {
         // The return is one corridor over (2.4 m across the pass) in the graph, and three
         // closures agreeing with the graph were taken there: one that pins its scan (0 → 7), one
@@ -867,7 +983,7 @@ mod tests {
         // Two holds 2 m apart on the pass put the return where the truth has it.
         let info = diagonal(400.0, 400.0, 4000.0);
         for (j, k) in [(0, 10), (2, 11)] {
-            m.hold_for_confirmation(j, k, Pose2::new((k % 7) as f64, 0.2, 0.0), info);
+            m.hold_for_confirmation(j, k, Pose2::new((k % 7) as f64, 0.2, 0.0), info, None);
         }
         assert_eq!((m.stats.loops_wide, m.stats.loops_withdrawn), (2, 2));
         let closures: Vec<(usize, usize)> =
