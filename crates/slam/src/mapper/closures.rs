@@ -241,7 +241,7 @@ impl Mapper {
         let reach = Window { linear: window.linear.max(apart + 0.5), angular: window.angular };
         let field = closure_field(map, seen, points, there, reach, o);
         let coarse = field.max_pooled(4);
-        let max_spread = o.loop_max_spread.min(window.linear / 4.0);
+        let max_spread = max_spread(o, window);
         let Ok(found) = closure_search(&field, &coarse, points, there, window, Search::Wide, max_spread, o)
         else {
             return false;
@@ -309,7 +309,7 @@ impl Mapper {
             return None;
         }
         let coarse = field.max_pooled(4);
-        let max_spread = o.loop_max_spread.min(wide.linear / 4.0);
+        let max_spread = max_spread(o, wide);
         let found = closure_search(&field, &coarse, points, me, wide, Search::Wide, max_spread, o).ok()?;
         let d = fit.between(&found.pose);
         let agree = o.loop_confirm_agreement;
@@ -332,9 +332,7 @@ impl Mapper {
         let (me, points) = (self.nodes[k].pose, &self.nodes[k].points);
         let field = closure_field(map, seen, points, me, window, o);
         let coarse = field.max_pooled(4);
-        // The spread is measured within the window, so a narrow window asks for a narrower
-        // spread: a quarter of the window at most.
-        let max_spread = o.loop_max_spread.min(window.linear / 4.0);
+        let max_spread = max_spread(o, window);
         closure_search(&field, &coarse, points, me, window, search, max_spread, o)
     }
 
@@ -461,6 +459,13 @@ impl Mapper {
         }
         self.stats.loops_withdrawn += withdrawn.len();
     }
+}
+
+/// The widest spread a closure's match in `window` may have: the options' bound, or a quarter
+/// of the window if less (the spread is measured within the window, so a narrow window asks for
+/// a narrower one).
+fn max_spread(o: &MapperOptions, window: Window) -> f64 {
+    o.loop_max_spread.min(window.linear / 4.0)
 }
 
 /// Whether a wide window's match at `pose`, for a scan the graph has at `me`, lies in the
