@@ -216,7 +216,68 @@ def hall_ring():
     return s
 
 
+def office_grid():
+    """A benchmark for a building of several loops (the shape of the ACES and FR079 logs): a
+    60 m x 40 m floor of 2.4 m corridors, round its edge and crossing it both ways, between
+    four blocks of rooms with doorways 3-9 m apart. The route goes round the south, along the
+    middle, up the west, back down the cross corridor and round again, twice: it meets its
+    own path at three junctions from new directions before it closes its laps, and leaves
+    corridors it only looks into."""
+    import random
+
+    rng = random.Random(5)
+    length, width, h = 60.0, 40.0, 1.2
+    s = header("office-grid", "A 60 m x 40 m floor of corridors round and across four blocks of rooms, several loops, driven twice",
+               0.0, 0.0, 0.0, "route", 8000, 2)
+    s += (f"[route]\nwaypoints = [[0, 0], [{length:g}, 0], [{length:g}, 20], [0, 20], [0, {width:g}], [30, {width:g}], "
+          f"[30, 0]]\nloop = true\n\n")
+    s += wall([(-h, -h), (length + h, -h), (length + h, width + h), (-h, width + h)], closed=True)
+    # The four blocks between the corridors: each a ring of rooms 4 m deep round a core.
+    depth, door = 4.0, 1.0
+    for x0, x1 in [(h, 30 - h), (30 + h, length - h)]:
+        for y0, y1 in [(h, 20 - h), (20 + h, width - h)]:
+            face = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+            back = [(x0 + depth, y0 + depth), (x1 - depth, y0 + depth), (x1 - depth, y1 - depth), (x0 + depth, y1 - depth)]
+            s += wall(back, closed=True)
+            for i in range(4):
+                (ax, ay), (bx, by) = face[i], face[(i + 1) % 4]
+                (cx, cy), (dx, dy) = back[i], back[(i + 1) % 4]
+                n = math.hypot(bx - ax, by - ay)
+                ux, uy = (bx - ax) / n, (by - ay) / n
+                # Partitions from the face to the back wall, and a doorway in each room's face.
+                cuts = [depth]
+                while cuts[-1] < n - depth - 3.0:
+                    cuts.append(cuts[-1] + rng.uniform(3.0, 9.0))
+                cuts = [c for c in cuts if c < n - depth - 1.5] + [n - depth]
+                for c in cuts[1:-1]:
+                    px, py = ax + c * ux, ay + c * uy
+                    nx, ny = -uy, ux  # into the block (the face runs anticlockwise)
+                    s += wall([(px, py), (px + nx * depth, py + ny * depth)])
+                # The face: from the block's corner, a doorway in each room, to the next corner.
+                spans = [0.0] + cuts + [n]
+                at = 0.0
+                for a, b in zip(spans[:-1], spans[1:]):
+                    if b - a < 2.0:
+                        continue
+                    d = a + rng.uniform(0.5, b - a - door - 0.5)
+                    s += wall([(ax + at * ux, ay + at * uy), (ax + d * ux, ay + d * uy)])
+                    at = d + door
+                s += wall([(ax + at * ux, ay + at * uy), (bx, by)])
+    # Door jambs on the outer wall, into the corridor.
+    outer = [(-h, -h), (length + h, -h), (length + h, width + h), (-h, width + h)]
+    for i in range(4):
+        (x0, y0), (x1, y1) = outer[i], outer[(i + 1) % 4]
+        n = math.hypot(x1 - x0, y1 - y0)
+        ix, iy = -(y1 - y0) / n, (x1 - x0) / n
+        t = 2.0
+        while t < n - 2.0:
+            x, y = x0 + t / n * (x1 - x0), y0 + t / n * (y1 - y0)
+            s += wall([(x, y), (x + ix * 0.25, y + iy * 0.25)])
+            t += rng.uniform(4.0, 12.0)
+    return s
+
+
 if __name__ == "__main__":
-    for name, make in [("seed-test1", seed_test1), ("seed-test2", seed_test2), ("seed-test3", seed_test3), ("hospital", hospital), ("ring-420m", ring_420m), ("hall-ring", hall_ring)]:
+    for name, make in [("seed-test1", seed_test1), ("seed-test2", seed_test2), ("seed-test3", seed_test3), ("hospital", hospital), ("ring-420m", ring_420m), ("hall-ring", hall_ring), ("office-grid", office_grid)]:
         with open(f"fixtures/worlds/{name}.toml", "w") as f:
             f.write(make())

@@ -3,7 +3,8 @@
 rfidbot, and compare two builds run by run.
 
     slam_suite.py logs DIR                 simulate the logs into DIR (those not there yet)
-    slam_suite.py run DIR TAG [--more]     map every run, score it against its log's ground
+    slam_suite.py run DIR TAG [--more] [--office]
+                                           map every run, score it against its log's ground
                                            truth (`rfidbot eval truth`): DIR/TAG.tsv
     slam_suite.py compare DIR A B          sums by world and cadence, the geometric mean of
                                            the ratios B/A, the runs worse and better by 1 %
@@ -16,6 +17,11 @@ from 0.25, 0.5 and 0.75 s, every 2 s from 0.5, 1 and 1.5 s, every 3 s from 1 and
 seed-test3 seeds 2-8 at the full rate and seeds 1-8 every 0.2 s. A sparse run can move by a
 factor of two with a change that leaves the method the same, so one offset's sum says little:
 compare by the geometric mean and the counts, over the runs with `--more`.
+
+`--office` adds 72 runs of a world none of the method was tuned on (office-grid, from the
+thirty-fifth session): seeds 1-6 with the odometry's drift x1, x2 and x3
+(`rfidbot sim office-grid --seed N --odometry-drift F`), each at its full rate and every 1, 2
+and 3 s.
 
 Everything is seeded: the same build gives the same figures. `--rfidbot BIN` picks the build
 (default target/release/rfidbot, from the repository root), `--jobs N` how many runs at once
@@ -33,20 +39,22 @@ import time
 HALL = [f"hall{s}" for s in range(1, 11)]
 RING = [f"ring{s}" for s in range(1, 5)] + ["ring1_t7", "ring2_t7"]
 ST3 = [f"st3_{s}" for s in range(1, 9)]
+OFFICE = [f"office{s}_x{f}" for s in range(1, 7) for f in (1, 2, 3)]
 
 
 def simulation(name):
     """The `rfidbot sim` arguments of log `name`."""
-    m = re.fullmatch(r"(hall|ring|hospital|st3_)(\d+)(_t7)?", name)
+    m = re.fullmatch(r"(hall|ring|hospital|st3_|office)(\d+)(_t7)?(?:_x(\d+))?", name)
     world = {"hall": ["hall-ring"], "ring": ["ring-420m", "--laser", "sick-lms200"],
-             "hospital": ["hospital"], "st3_": ["seed-test3"]}[m.group(1)]
-    return world + ["--seed", m.group(2)] + (["--odometry-turn", "7"] if m.group(3) else [])
+             "hospital": ["hospital"], "st3_": ["seed-test3"], "office": ["office-grid"]}[m.group(1)]
+    return (world + ["--seed", m.group(2)] + (["--odometry-turn", "7"] if m.group(3) else [])
+            + (["--odometry-drift", m.group(4)] if m.group(4) else []))
 
 
-LOGS = HALL + ["hall1_t7", "hall2_t7"] + RING + ["hospital1", "hospital2"] + ST3 + ["st3_1_t7"]
+LOGS = HALL + ["hall1_t7", "hall2_t7"] + RING + ["hospital1", "hospital2"] + ST3 + ["st3_1_t7"] + OFFICE
 
 
-def runs(more):
+def runs(more, office=False):
     """(log, every, offset) of every run; every 0 is the log at its full rate."""
     out = [(log, e, 0.0) for log in RING + HALL for e in (1, 2, 3)]
     out += [(log, e, 0.0) for log in ["hospital1", "hospital2"] + ST3[:4] for e in (2, 3)]
@@ -56,6 +64,8 @@ def runs(more):
         offsets = [(1, 0.25), (1, 0.5), (1, 0.75), (2, 0.5), (2, 1.0), (2, 1.5), (3, 1.0), (3, 2.0)]
         out += [(log, e, o) for log in HALL for e, o in offsets]
         out += [(log, 0, 0.0) for log in ST3[1:]] + [(log, 0.2, 0.0) for log in ST3]
+    if office:
+        out += [(log, e, 0.0) for log in OFFICE for e in (0, 1, 2, 3)]
     return out
 
 
@@ -104,11 +114,12 @@ def map_one(args, log, every, offset):
 
 
 def run_all(args):
-    missing = [log for log in LOGS if not os.path.exists(os.path.join(args.dir, log + ".mcap"))]
+    todo = runs(args.more, args.office)
+    needed = sorted({log for log, _, _ in todo})
+    missing = [log for log in needed if not os.path.exists(os.path.join(args.dir, log + ".mcap"))]
     if missing:
         sys.exit(f"slam_suite: {len(missing)} logs missing in {args.dir} (first {missing[0]}): "
                  f"run `slam_suite.py logs {args.dir}` first")
-    todo = runs(args.more)
     rows, failed = {}, 0
     with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
         futures = {pool.submit(map_one, args, *r): r for r in todo}
@@ -184,6 +195,7 @@ def main():
     p.add_argument("dir")
     p.add_argument("tag")
     p.add_argument("--more", action="store_true")
+    p.add_argument("--office", action="store_true")
     p = sub.add_parser("compare")
     p.add_argument("dir")
     p.add_argument("a")

@@ -14,7 +14,8 @@ use rfidbot_sim::{DriveKind, LaserConfig, OdometryConfig, RunOptions, SimConfig,
 /// Simulate a robot run in a world and record it as MCAP, with ground truth.
 ///
 /// WORLD is a shipped world (seed-test1, seed-test2, seed-test3, hospital, ring-420m: a
-/// 420 m loop of long corridors, hall-ring: a loop through an open hall), a world file (.toml) or a ROS map_server map (.yaml). The
+/// 420 m loop of long corridors, hall-ring: a loop through an open hall, office-grid: a floor
+/// of several loops between blocks of rooms), a world file (.toml) or a ROS map_server map (.yaml). The
 /// log has the topics and schemas a real run records (/scan, /odom, /tf, /robot/state, /rfid/reads, /cmd_vel) plus /ground_truth/pose
 /// and /ground_truth/tags. The same world, seed and options give the same file, byte for byte.
 ///
