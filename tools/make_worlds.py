@@ -38,6 +38,23 @@ def header(name, description, x, y, theta, drive, duration, laps=1):
     )
 
 
+def jambs(ring, sign, end, spacing, rng):
+    """Door jambs 0.25 m deep along each side of the closed polyline `ring`, into the corridor
+    (left of its way round for `sign` 1, right for -1), `end` metres clear of each corner and
+    spaced by `rng.uniform(*spacing)`."""
+    s = ""
+    for i in range(len(ring)):
+        (x0, y0), (x1, y1) = ring[i], ring[(i + 1) % len(ring)]
+        n = math.hypot(x1 - x0, y1 - y0)
+        ix, iy = -sign * (y1 - y0) / n, sign * (x1 - x0) / n
+        t = end
+        while t < n - end:
+            x, y = x0 + t / n * (x1 - x0), y0 + t / n * (y1 - y0)
+            s += wall([(x, y), (x + ix * 0.25, y + iy * 0.25)])
+            t += rng.uniform(*spacing)
+    return s
+
+
 def seed_test1():
     s = header("seed-test1", "Report test 1: a straight 2 m hallway, 5 tags on one wall 4 ft apart", 0.5, 0.0, 0.0, "hallway", 45)
     s += wall([(-1 - H, -1 - H), (14 + H, -1 - H), (14 + H, 1 + H), (-1 - H, 1 + H)], closed=True)
@@ -204,15 +221,7 @@ def hall_ring():
     inner = [(h, h), (20, h), (20, 8), (80, 8), (80, h), (length - h, h), (length - h, width - h), (h, width - h)]
     s += wall(outer, closed=True) + wall(inner, closed=True)
     for ring, sign in [(outer, 1), (inner, -1)]:
-        for i in range(len(ring)):
-            (x0, y0), (x1, y1) = ring[i], ring[(i + 1) % len(ring)]
-            n = math.hypot(x1 - x0, y1 - y0)
-            ix, iy = -sign * (y1 - y0) / n, sign * (x1 - x0) / n
-            t = 1.0
-            while t < n - 1.0:
-                x, y = x0 + t / n * (x1 - x0), y0 + t / n * (y1 - y0)
-                s += wall([(x, y), (x + ix * 0.25, y + iy * 0.25)])
-                t += rng.uniform(3.0, 9.0)
+        s += jambs(ring, sign, 1.0, (3.0, 9.0), rng)
     return s
 
 
@@ -265,15 +274,7 @@ def office_grid():
                 s += wall([(ax + at * ux, ay + at * uy), (bx, by)])
     # Door jambs on the outer wall, into the corridor.
     outer = [(-h, -h), (length + h, -h), (length + h, width + h), (-h, width + h)]
-    for i in range(4):
-        (x0, y0), (x1, y1) = outer[i], outer[(i + 1) % 4]
-        n = math.hypot(x1 - x0, y1 - y0)
-        ix, iy = -(y1 - y0) / n, (x1 - x0) / n
-        t = 2.0
-        while t < n - 2.0:
-            x, y = x0 + t / n * (x1 - x0), y0 + t / n * (y1 - y0)
-            s += wall([(x, y), (x + ix * 0.25, y + iy * 0.25)])
-            t += rng.uniform(4.0, 12.0)
+    s += jambs(outer, 1, 2.0, (4.0, 12.0), rng)
     return s
 
 

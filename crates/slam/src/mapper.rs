@@ -1251,23 +1251,7 @@ mod tests {
         for (resolution, least) in [(0.03, 0.5), (0.05, 0.85), (0.1, 0.85)] {
             let o = MapperOptions { resolution, ..MapperOptions::default() };
             let mapper = Mapper::new(o.clone());
-            let increment = 1f64.to_radians();
-            let scan = LaserScan {
-                angle_min: -90f64.to_radians(),
-                angle_increment: increment,
-                range_min: 0.1,
-                range_max: 80.0,
-                ranges: (0..181)
-                    .map(|i| {
-                        let a = -std::f64::consts::FRAC_PI_2 + i as f64 * increment;
-                        // The wall x = 3, y within ±4 (the rest: no return).
-                        let r = 3.0 / a.cos();
-                        if a.cos() > 0.0 && (r * a.sin()).abs() < 4.0 { r as f32 } else { 0.0 }
-                    })
-                    .collect(),
-                ..Default::default()
-            };
-            let g = mapper.scan_geometry(&scan);
+            let g = mapper.scan_geometry(&wall_three_metres_ahead());
             let field = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5);
             let geometry = field.geometry;
             let (_, seen, _) = field.with_unknown_mask(&g.seen);
@@ -1302,8 +1286,21 @@ mod tests {
         // spreads behind the face seen, it was (all 41 points here), 10 cm off this face.
         let o = MapperOptions::default();
         let mapper = Mapper::new(o.clone());
+        let g = mapper.scan_geometry(&wall_three_metres_ahead());
+        let field = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5).with_unknown(&g.seen);
+        let known_at =
+            |x: f64| (-20..=20).filter(|i| field.sample_known(x, *i as f64 * 0.05).is_some()).count();
+        // As much of it 2 cm behind the face as 2 cm in front (where the beams, 5 cm apart
+        // at 3 m, leave cells between them unseen).
+        let (front, behind) = (known_at(2.98), known_at(3.02));
+        assert!(behind >= 30 && behind == front, "{behind} known 2 cm behind the face, {front} in front");
+        assert_eq!(known_at(3.1), 0, "on the far face of a 10 cm wall");
+    }
+
+    /// A noise-free scan through 1° beams of the wall x = 3, y within ±4 (the rest: no return).
+    fn wall_three_metres_ahead() -> LaserScan {
         let increment = 1f64.to_radians();
-        let scan = LaserScan {
+        LaserScan {
             angle_min: -90f64.to_radians(),
             angle_increment: increment,
             range_min: 0.1,
@@ -1316,16 +1313,7 @@ mod tests {
                 })
                 .collect(),
             ..Default::default()
-        };
-        let g = mapper.scan_geometry(&scan);
-        let field = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5).with_unknown(&g.seen);
-        let known_at =
-            |x: f64| (-20..=20).filter(|i| field.sample_known(x, *i as f64 * 0.05).is_some()).count();
-        // As much of it 2 cm behind the face as 2 cm in front (where the beams, 5 cm apart
-        // at 3 m, leave cells between them unseen).
-        let (front, behind) = (known_at(2.98), known_at(3.02));
-        assert!(behind >= 30 && behind == front, "{behind} known 2 cm behind the face, {front} in front");
-        assert_eq!(known_at(3.1), 0, "on the far face of a 10 cm wall");
+        }
     }
 
     /// A SICK scan (181 beams at 1°, noise-free, no return past 80 m) from the origin of a
