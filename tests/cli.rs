@@ -931,6 +931,28 @@ fn a_loop_closure_keeps_its_search_pose_when_the_refinement_walks_off() {
     assert!(rmse < 0.025, "{truth}");
 }
 
+/// Hall-ring seed 9's first lap comes back into its first corridor 3.8 m across it from the
+/// first pass (it crossed the open hall on odometry alone). The wide window finds the pass and
+/// holds a closure across the corridor; the searches after it, in the window about where the
+/// graph has the return, find look-alikes there, and the wide window's search is ambiguous
+/// where the corridor opens into the hall: no second closure agreed, and the corridor was
+/// mapped twice (over these 900 s, a scan every 2 s: 1.07 m RMSE, 4.2 m at worst). Each next
+/// scan is also searched where the held closure puts it, and a fit there that agrees across
+/// the corridor confirms it: 0.22 and 0.36 m.
+#[test]
+fn a_held_closure_is_confirmed_where_it_puts_the_scans_after_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).display().to_string();
+    let log = path("h.mcap");
+    ok(&["sim", "hall-ring", "--seed", "9", "-o", &log, "--duration", "900", "-q"]);
+    let (out, err) = ok(&["map", &log, "-o", &path("m"), "--every", "2", "--every-offset", "1"]);
+    let summary = format!("{out}{err}");
+    assert!(summary.contains(" 2 found in a wide window and confirmed"), "{summary}");
+    let (truth, _) = ok(&["eval", "truth", &log, &path("m/trajectory.tum")]);
+    let (rmse, max) = (number_after(&truth, "ATE RMSE "), number_after(&truth, ", max "));
+    assert!(rmse < 0.5 && max < 1.5, "{truth}");
+}
+
 /// A temporary folder holding `s.mcap`: `seconds` of `rfidbot sim seed-test1`.
 fn simulated_hallway(seconds: &str) -> (tempfile::TempDir, String) {
     let dir = tempfile::tempdir().unwrap();

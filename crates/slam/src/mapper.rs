@@ -505,15 +505,10 @@ impl Mapper {
     /// other reading says nothing (one not used would mark a wall's cells seen with no point
     /// on them, and a reading at the maximum, CARMEN's 81.83 m, is only "no return": out of
     /// range, or a dark, shiny or glass surface well within it). The walls between the beams'
-    /// ends were seen too, and so is the space just behind them, as deep as the field's spread:
+    /// ends were seen too, and so, as far as the field reaches, is the space just behind them:
     /// a point that lands there went through a wall and is scored as such (were it unknown,
     /// only the points short of a wall would count, and each would pull the scan onto the
-    /// wall: forwards, approaching one). No deeper: a wall's far face, seen from its other
-    /// side (through a doorway, round a corner), lies a wall's thickness behind the face the
-    /// map saw, and there it is unknown, not a point 10 cm off that wall. (Three spreads deep,
-    /// the far faces of office-grid's 10 cm walls were scored against their near faces, each
-    /// scan that saw a new part of one pulled back towards where the map had seen it from:
-    /// with perfect odometry the path came out 0.31 % short.)
+    /// wall: forwards, approaching one).
     /// Behind a wall, not past its end: the shadow falls along the wall's normal. Next to a
     /// door jamb's base (a corner that opens towards the laser, a short face beside it), it is
     /// no deeper than the sample is from that corner (but half a cell): behind a jamb is the
@@ -526,7 +521,7 @@ impl Mapper {
     /// a few centimetres either way with each scan).
     fn scan_geometry(&self, scan: &LaserScan) -> ScanGeometry {
         let o = &self.options;
-        let shadow = o.sigma;
+        let shadow = 3.0 * o.sigma;
         let half = o.resolution / 2.0;
         let laser = o.laser;
         let usable = self.usable(scan);
@@ -1251,7 +1246,23 @@ mod tests {
         for (resolution, least) in [(0.03, 0.5), (0.05, 0.85), (0.1, 0.85)] {
             let o = MapperOptions { resolution, ..MapperOptions::default() };
             let mapper = Mapper::new(o.clone());
-            let g = mapper.scan_geometry(&wall_three_metres_ahead());
+            let increment = 1f64.to_radians();
+            let scan = LaserScan {
+                angle_min: -90f64.to_radians(),
+                angle_increment: increment,
+                range_min: 0.1,
+                range_max: 80.0,
+                ranges: (0..181)
+                    .map(|i| {
+                        let a = -std::f64::consts::FRAC_PI_2 + i as f64 * increment;
+                        // The wall x = 3, y within ±4 (the rest: no return).
+                        let r = 3.0 / a.cos();
+                        if a.cos() > 0.0 && (r * a.sin()).abs() < 4.0 { r as f32 } else { 0.0 }
+                    })
+                    .collect(),
+                ..Default::default()
+            };
+            let g = mapper.scan_geometry(&scan);
             let field = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5);
             let geometry = field.geometry;
             let (_, seen, _) = field.with_unknown_mask(&g.seen);
@@ -1275,44 +1286,6 @@ mod tests {
                 front as f64 >= least * behind as f64,
                 "at {resolution} m: {front} seen in front, {behind} behind"
             );
-        }
-    }
-
-    #[test]
-    fn a_wall_is_known_behind_its_face_as_deep_as_noise_not_at_its_far_face() {
-        // A wall 3 m ahead, its face x = 3, seen through 1° beams. A reading 2 cm beyond the
-        // face is on known space, scored against the wall; a point on the far face of a 10 cm
-        // wall (seen from its other side, through a doorway) is not: with the space three
-        // spreads behind the face seen, it was (all 41 points here), 10 cm off this face.
-        let o = MapperOptions::default();
-        let mapper = Mapper::new(o.clone());
-        let g = mapper.scan_geometry(&wall_three_metres_ahead());
-        let field = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5).with_unknown(&g.seen);
-        let known_at =
-            |x: f64| (-20..=20).filter(|i| field.sample_known(x, *i as f64 * 0.05).is_some()).count();
-        // As much of it 2 cm behind the face as 2 cm in front (where the beams, 5 cm apart
-        // at 3 m, leave cells between them unseen).
-        let (front, behind) = (known_at(2.98), known_at(3.02));
-        assert!(behind >= 30 && behind == front, "{behind} known 2 cm behind the face, {front} in front");
-        assert_eq!(known_at(3.1), 0, "on the far face of a 10 cm wall");
-    }
-
-    /// A noise-free scan through 1° beams of the wall x = 3, y within ±4 (the rest: no return).
-    fn wall_three_metres_ahead() -> LaserScan {
-        let increment = 1f64.to_radians();
-        LaserScan {
-            angle_min: -90f64.to_radians(),
-            angle_increment: increment,
-            range_min: 0.1,
-            range_max: 80.0,
-            ranges: (0..181)
-                .map(|i| {
-                    let a = -std::f64::consts::FRAC_PI_2 + i as f64 * increment;
-                    let r = 3.0 / a.cos();
-                    if a.cos() > 0.0 && (r * a.sin()).abs() < 4.0 { r as f32 } else { 0.0 }
-                })
-                .collect(),
-            ..Default::default()
         }
     }
 

@@ -259,11 +259,7 @@ fn short_intervals_are_matched_without_the_search() {
 /// share along walls that lie across the grid (a tenth of the information across them), where
 /// the match mostly repeats the prediction: hence ×0.9954 (×0.9951 before jamb corners),
 /// inside the scale bound by 0.0010 (docs/BENCHMARKS.md, twenty-ninth and thirty-second
-/// sessions). Since the space behind a wall's face is seen only a spread deep (thirty-fifth
-/// session), a reading's noise more than half a spread beyond a head-on wall is not scored,
-/// and the matches that pin the distance measure it a little long: ×0.9940 / ×0.9956 /
-/// ×0.9984. Turned 30° that is a sixth of the way, and its bound is now that the distance
-/// learnt is nearer the truth than the nominal.
+/// sessions).
 #[test]
 fn the_drift_and_the_distance_are_learnt_whichever_way_the_building_lies_on_the_grid() {
     let laps = laps_of_seed_test3(2);
@@ -281,9 +277,8 @@ fn the_drift_and_the_distance_are_learnt_whichever_way_the_building_lies_on_the_
         assert!((drift + 0.004).abs() < within, "turned {degrees}°: {drift} rad/m");
         // Learnt from metres of segments, and most of the way from the nominal to the truth.
         assert!(c.metres_learnt() > 10.0, "turned {degrees}°: {} m", c.metres_learnt());
-        let share = if degrees < 30.0 { 0.6 } else { 0.9 };
         assert!(
-            (c.scale() - true_scale).abs() < share * (1.0 - true_scale),
+            (c.scale() - true_scale).abs() < 0.6 * (1.0 - true_scale),
             "turned {degrees}°: ×{}",
             c.scale()
         );
@@ -427,43 +422,6 @@ fn perfect_odometry_is_not_pulled_forward_past_door_jambs() {
         100.0 * (mapped / driven - 1.0)
     );
     assert!((mapped / driven - 1.0).abs() < 0.0055, "mapped {mapped:.2} m of {driven:.2} m");
-}
-
-/// The same in office-grid, 5 scans a second, the front end alone and the calibration off:
-/// through its doorways the URG sees the far faces of the rooms' 10 cm walls, whose near faces
-/// the map saw from the corridor. Scored against those (the space three spreads behind a
-/// wall's face was called seen), each scan that saw a new part of one was pulled back towards
-/// where the map had seen it from, 2–4 cm at a corner: over these 206 m the path came out
-/// 3.6 mm a metre short (`rfidbot map`, the whole log at 10 Hz: 3.1). Seen behind a face as
-/// deep as one spread: 1.9 mm a metre (0.6).
-#[test]
-fn perfect_odometry_is_not_pulled_back_by_the_far_faces_of_walls() {
-    let records = run_world("office-grid", 600.0);
-    // The front end alone: no closure to pull the path back into shape.
-    let options = MapperOptions { calibrate_odometry: false, loop_score: 2.0, ..MapperOptions::default() };
-    let (mapper, truth, _) = added(&records, 2, true, |_, p| p, options);
-    // The path as chords a metre of travel long (the matches' jitter left out).
-    let chords = |p: &[Stamped]| {
-        let (mut sum, mut from, mut along) = (0.0, 0, 0.0);
-        let mut out = Vec::new();
-        for i in 1..p.len() {
-            along += (truth[i].1 - truth[i - 1].1).hypot(truth[i].2 - truth[i - 1].2);
-            if along >= 1.0 {
-                sum += (p[i].1 - p[from].1).hypot(p[i].2 - p[from].2);
-                out.push(i);
-                (from, along) = (i, 0.0);
-            }
-        }
-        (sum, out.len())
-    };
-    let path = poses(&mapper);
-    let ((mapped, n), (driven, _)) = (chords(&path), chords(&truth));
-    let per_metre = (mapped - driven) / driven;
-    println!(
-        "perfect odometry, {driven:.1} m of office-grid in {n} chords: mapped {mapped:.2} m ({:+.2} mm a metre)",
-        1000.0 * per_metre
-    );
-    assert!(per_metre.abs() < 0.0026, "mapped {mapped:.2} m of {driven:.2} m");
 }
 
 /// An odometry that misses 1.2 rad of turn (a wheel slipping in a turn on the spot):
@@ -624,10 +582,8 @@ fn a_scan_on_no_known_space_is_not_slid_onto_a_look_alike() {
 /// Refinements that pin a direction poorly, relatively or absolutely, are left out: the
 /// relative error over 1 m fell (0.0139 → 0.0128 m) where it grew by two thirds (0.0235;
 /// 0.0190 with the relative gate alone). Since a scan is thinned to the mean of each cell's
-/// points (not the first), the last pass no longer improves this run (0.0103 → 0.0110 m), but
-/// it must not make it much worse. Since the space behind a wall's face is seen only a spread
-/// deep (thirty-fifth session), 0.0107 → 0.0128 m; on the Intel logs the pass gains more than
-/// before (0.0578 → 0.0516 m over the relations, against 0.0602 → 0.0546).
+/// points (not the first), the last pass no longer improves this run (0.0149 → 0.0162 m), but
+/// it must not make it worse by more than a tenth.
 #[test]
 fn the_last_pass_leaves_corridor_scans_where_the_odometry_holds_them() {
     let records = first_seconds(lap_of_seed_test3(), 300.0);
@@ -642,7 +598,7 @@ fn the_last_pass_leaves_corridor_scans_where_the_odometry_holds_them() {
     let ((plain, _), (polished, refined)) = (relative(false), relative(true));
     println!("relative error over 1 m: {plain:.4} m, {polished:.4} m with the last pass ({refined} refined)");
     assert!(refined > 0);
-    assert!(polished < 1.25 * plain, "{plain} m without, {polished} m with the last pass");
+    assert!(polished < 1.1 * plain, "{plain} m without, {polished} m with the last pass");
 }
 
 /// Along a corridor the match of a scan a second apart mostly repeats the prediction, even
