@@ -7,7 +7,8 @@
 //!    odometry corrected by what [`calibration`] has learnt of its errors.
 //! 2. Match the scan (thinned to the mean of its endpoints in each cell) against a likelihood
 //!    field of the recent key scans (the local map; a value the map cannot vouch for is
-//!    unknown, see [`likelihood`]; key scans are inserted
+//!    unknown, see [`likelihood`], and a wall's shadow is known only through its face, see
+//!    [`faces`]; key scans are inserted
 //!    into it as they come, and it is rebuilt every few or when the graph moves): a correlative search
 //!    over a window, coarse then fine ([`matcher`]), then Gauss–Newton on the interpolated
 //!    field weighed against the odometry's information. A poor match is searched again over
@@ -33,6 +34,7 @@ mod cell_means;
 mod corners;
 pub mod distance;
 pub mod eval;
+pub mod faces;
 pub mod graph;
 pub mod likelihood;
 mod local_field;

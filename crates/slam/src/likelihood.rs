@@ -3,8 +3,23 @@
 
 use rfidbot_gridmap::{CellLocator, GridGeometry, floor_index};
 
+use crate::faces::{Ray, face_bit};
+
 /// A line segment's two ends, world frame: a ray or a stretch of wall known to be seen.
 pub type Segment = ([f64; 2], [f64; 2]);
+
+/// What a map's scans saw: `rays` (beams, and the walls between their ends), seen from any
+/// side, and `shadows`, each from a wall's face along its normal away from the laser that saw
+/// it (the space behind the face), seen only through the face (see [`crate::faces`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Seen {
+    pub rays: Vec<Segment>,
+    pub shadows: Vec<Shadow>,
+}
+
+/// A shadow: the segment it covers, and the normal of the face it is seen through (away from
+/// the laser that saw the face; any length).
+pub type Shadow = (Segment, [f64; 2]);
 
 /// The value of a cell the map cannot vouch for (scores skip it).
 const UNKNOWN: f32 = -1.0;
@@ -15,6 +30,9 @@ pub struct LikelihoodField {
     /// Where it lies.
     pub geometry: GridGeometry,
     values: Vec<f32>,
+    /// Per cell, the bits of the faces through which alone it was seen ([`crate::faces`]);
+    /// none for a cell a ray crossed. Empty when no cell has any.
+    faces: Vec<u32>,
     unknown: f32,
     /// `1 / 2σ²`, per square metre.
     k: f64,
@@ -142,6 +160,7 @@ impl LikelihoodField {
         let mut field = LikelihoodField {
             geometry: extent,
             values: Vec::new(),
+            faces: Vec::new(),
             unknown: 0.0,
             k,
             reach: reach as f64 * resolution,
@@ -284,26 +303,46 @@ impl LikelihoodField {
     /// shrinks). `rays` are segments known to be seen: the beams of the map's scans (laser
     /// position, end) and the walls between their ends.
     pub fn with_unknown(self, rays: &[Segment]) -> LikelihoodField {
-        self.with_unknown_mask(rays).0
+        self.with_unknown_mask(rays, &[]).0
     }
 
-    /// [`with_unknown`](Self::with_unknown), which cells the rays saw, and each cell's distance
-    /// to unseen space (chamfer steps, capped at [`unseen_cap`](Self::unseen_cap)).
-    pub(crate) fn with_unknown_mask(mut self, rays: &[Segment]) -> (LikelihoodField, Vec<bool>, Vec<u32>) {
+    /// [`with_unknown`](Self::with_unknown) with the shadows behind the walls seen too, each
+    /// cell seen only through shadows scored only by rays through their faces.
+    pub fn with_seen(self, seen: &Seen) -> LikelihoodField {
+        self.with_unknown_mask(&seen.rays, &seen.shadows).0
+    }
+
+    /// [`with_seen`](Self::with_seen), which cells the rays and shadows saw, and each cell's
+    /// distance to unseen space (chamfer steps, capped at [`unseen_cap`](Self::unseen_cap)).
+    pub(crate) fn with_unknown_mask(
+        mut self,
+        rays: &[Segment],
+        shadows: &[Shadow],
+    ) -> (LikelihoodField, Vec<bool>, Vec<u32>) {
         let g = self.geometry;
         let mut seen = vec![false; g.len()];
-        if self.whole() {
-            // Each ray marks cells only if both its ends are on the grid.
-            self.see_telling::<false>(&mut seen, rays, |_| {});
-        } else {
-            // A ray that passes a cropped grid by marks nothing on it.
-            let near = self.near(g.resolution);
-            let crossing = rays.iter().filter(|(a, b)| {
-                let (lo, hi) = ([a[0].min(b[0]), a[1].min(b[1])], [a[0].max(b[0]), a[1].max(b[1])]);
-                hi[0] >= near.min[0] && lo[0] <= near.max[0] && hi[1] >= near.min[1] && lo[1] <= near.max[1]
-            });
-            self.see_telling::<false>(&mut seen, crossing, |_| {});
-        }
+        let mut faces = if shadows.is_empty() { Vec::new() } else { vec![0u32; g.len()] };
+        // A segment that passes a cropped grid by marks nothing on it (and on the whole grid
+        // each marks cells only if both its ends are on it).
+        let near = self.near(g.resolution);
+        let whole = self.whole();
+        let crossing = |(a, b): &&Segment| {
+            let (lo, hi) = ([a[0].min(b[0]), a[1].min(b[1])], [a[0].max(b[0]), a[1].max(b[1])]);
+            whole
+                || (hi[0] >= near.min[0]
+                    && lo[0] <= near.max[0]
+                    && hi[1] >= near.min[1]
+                    && lo[1] <= near.max[1])
+        };
+        self.walk(rays.iter().filter(crossing).map(|r| (r, ())), |(), i| seen[i] = true);
+        // A shadow's cell keeps its face's bit, unless a ray crossed it.
+        let shadows = shadows.iter().filter(|s| crossing(&&s.0)).map(|(s, n)| (s, face_bit(n[0], n[1])));
+        self.walk(shadows, |bit, i| {
+            if !seen[i] || faces[i] != 0 {
+                faces[i] |= bit;
+                seen[i] = true;
+            }
+        });
         let unseen: Vec<bool> = seen.iter().map(|s| !s).collect();
         let to_unseen = crate::distance::chamfer(&unseen, g.width, g.height, self.unseen_cap());
         let mut values = std::mem::take(&mut self.values);
@@ -311,6 +350,7 @@ impl LikelihoodField {
             *v = self.vouched(*v, *s, *du);
         }
         self.values = values;
+        self.faces = faces;
         self.unknown = UNKNOWN;
         (self, seen, to_unseen)
     }
@@ -322,47 +362,29 @@ impl LikelihoodField {
         (self.geometry.width, self.geometry.height) == (e.width, e.height)
     }
 
-    /// Marks the cells of each segment of `rays` seen (and its far end's four neighbours: the
-    /// wall's surface on both sides of the hit), but for the segments with an end off the
-    /// grid; `newly` is told the index of each cell that was not seen before.
-    pub(crate) fn see<'a>(
+    /// Visits the cells each of `segments` marks seen: those it crosses, and its far end's four
+    /// neighbours (the wall's surface on both sides of a hit), telling `visit` the segment's
+    /// tag and the cell's index (a cell as often as it is marked); a segment with an end off
+    /// the grid its rays are located on marks nothing.
+    pub(crate) fn walk<'a, T: Copy>(
         &self,
-        seen: &mut [bool],
-        rays: impl IntoIterator<Item = &'a Segment>,
-        newly: impl FnMut(usize),
-    ) {
-        self.see_telling::<true>(seen, rays, newly);
-    }
-
-    /// [`see`](Self::see), telling the newly seen cells only if `TELL` (without, each cell is
-    /// marked without first being read: most cells a ray crosses were seen by earlier rays).
-    fn see_telling<'a, const TELL: bool>(
-        &self,
-        seen: &mut [bool],
-        rays: impl IntoIterator<Item = &'a Segment>,
-        mut newly: impl FnMut(usize),
+        segments: impl IntoIterator<Item = (&'a Segment, T)>,
+        mut visit: impl FnMut(T, usize),
     ) {
         let (g, located) = (self.geometry, &self.extent);
-        let mut mark = |i: usize| {
-            if !TELL {
-                seen[i] = true;
-            } else if !seen[i] {
-                seen[i] = true;
-                newly(i);
-            }
-        };
         let whole = self.whole();
         let (ox, oy) = self.offset;
         let (columns, rows) = (ox..ox + g.width, oy..oy + g.height);
         // The beams of a scan share their start: its cell is looked up once.
         let mut start = ([f64::NAN; 2], None);
-        for (a, b) in rays {
+        for ((a, b), tag) in segments {
             if a.map(f64::to_bits) != start.0.map(f64::to_bits) {
                 start = (*a, located.cell_of(a[0], a[1]));
             }
             let (Some((x0, y0)), Some((x1, y1))) = (start.1, located.cell_of(b[0], b[1])) else {
                 continue;
             };
+            let mut mark = |i: usize| visit(tag, i);
             if whole {
                 crate::raster::line_indices(x0, y0, x1, y1, g.width, &mut mark);
             } else {
@@ -384,6 +406,26 @@ impl LikelihoodField {
                 }
             }
         }
+    }
+
+    /// Whether some cell was seen only through shadows ([`crate::faces`]).
+    pub fn has_faces(&self) -> bool {
+        !self.faces.is_empty()
+    }
+
+    /// Cell `(x, y)`'s face bits (none off the grid).
+    pub(crate) fn face_bits(&self, x: i64, y: i64) -> u32 {
+        let g = &self.geometry;
+        let on = x >= 0 && y >= 0 && x < g.width as i64 && y < g.height as i64;
+        if on && !self.faces.is_empty() { self.faces[y as usize * g.width + x as usize] } else { 0 }
+    }
+
+    /// Each cell's face bits, to change: allocated (none) if there were none.
+    pub(crate) fn faces_mut(&mut self) -> &mut Vec<u32> {
+        if self.faces.is_empty() {
+            self.faces = vec![0; self.geometry.len()];
+        }
+        &mut self.faces
     }
 
     /// The cap of the distance to unseen space, in [`crate::distance::STEP`]s: as far as
@@ -481,25 +523,60 @@ impl LikelihoodField {
         self.cell(floor_index((x - g.origin_x) / g.resolution), floor_index((y - g.origin_y) / g.resolution))
     }
 
+    /// [`nearest`](Self::nearest) for a point at the end of a ray in direction `ray` (world
+    /// frame, any length): unknown in a cell seen only through shadows of faces the ray does
+    /// not pass through.
+    pub fn nearest_seen(&self, x: f64, y: f64, ray: [f64; 2]) -> f32 {
+        let g = &self.geometry;
+        let (cx, cy) =
+            (floor_index((x - g.origin_x) / g.resolution), floor_index((y - g.origin_y) / g.resolution));
+        let v = self.cell(cx, cy);
+        if v < 0.0 || self.faces.is_empty() {
+            return v;
+        }
+        // On the grid: off it the value is unknown.
+        let faces = self.faces[cy as usize * g.width + cx as usize];
+        if Ray::new(ray[0], ray[1]).scores(faces) { v } else { UNKNOWN }
+    }
+
     /// The bilinearly interpolated value and its gradient (per metre) at a world point; `None`
     /// where a neighbouring cell is unknown.
     pub fn sample_known(&self, x: f64, y: f64) -> Option<(f64, f64, f64)> {
-        let (corners, tx, ty) = self.corners(x, y);
+        let (corners, _, tx, ty) = self.corners::<false>(x, y);
         corners.iter().all(|&v| v >= 0.0).then(|| self.interpolate(corners, tx, ty))
+    }
+
+    /// [`sample_known`](Self::sample_known) for a point at the end of a ray in direction `ray`
+    /// (world frame, any length): `None` too where a neighbouring cell was seen only through
+    /// shadows of faces the ray does not pass through.
+    pub fn sample_seen(&self, x: f64, y: f64, ray: [f64; 2]) -> Option<(f64, f64, f64)> {
+        let (corners, faces, tx, ty) = self.corners::<true>(x, y);
+        if !corners.iter().all(|&v| v >= 0.0) {
+            return None;
+        }
+        if faces != [0; 4] {
+            let r = Ray::new(ray[0], ray[1]);
+            if !faces.iter().all(|&f| r.scores(f)) {
+                return None;
+            }
+        }
+        Some(self.interpolate(corners, tx, ty))
     }
 
     /// The bilinearly interpolated value and its gradient (per metre) at a world point.
     pub fn sample(&self, x: f64, y: f64) -> (f64, f64, f64) {
-        let (corners, tx, ty) = self.corners(x, y);
+        let (corners, _, tx, ty) = self.corners::<false>(x, y);
         self.interpolate(corners, tx, ty)
     }
 
     /// The four cells about a world point (as `cell` gives them: lower left, lower right,
-    /// upper left, upper right) and the point's fractions of the way across them.
-    fn corners(&self, x: f64, y: f64) -> ([f32; 4], f64, f64) {
+    /// upper left, upper right), their face bits if `FACES` (none off the grid; all none if
+    /// not), and the point's fractions of the way across them.
+    fn corners<const FACES: bool>(&self, x: f64, y: f64) -> ([f32; 4], [u32; 4], f64, f64) {
         let g = &self.geometry;
         let fx = (x - g.origin_x) / g.resolution - 0.5;
         let fy = (y - g.origin_y) / g.resolution - 0.5;
+        let with_faces = FACES && !self.faces.is_empty();
         // All four on the grid exactly when 0 ≤ ⌊f⌋ and ⌊f⌋ + 1 < width, that is when
         // 0 ≤ f < width − 1 (NaN fails both), where ⌊f⌋ is f truncated.
         if fx >= 0.0
@@ -511,12 +588,19 @@ impl LikelihoodField {
             let i = y0 * g.width + x0;
             let v = &self.values;
             let corners = [v[i], v[i + 1], v[i + g.width], v[i + g.width + 1]];
-            return (corners, fx - x0 as f64, fy - y0 as f64);
+            let faces = if with_faces {
+                let f = &self.faces;
+                [f[i], f[i + 1], f[i + g.width], f[i + g.width + 1]]
+            } else {
+                [0; 4]
+            };
+            return (corners, faces, fx - x0 as f64, fy - y0 as f64);
         }
         let (x0, y0) = (floor_index(fx), floor_index(fy));
-        let corners =
-            [self.cell(x0, y0), self.cell(x0 + 1, y0), self.cell(x0, y0 + 1), self.cell(x0 + 1, y0 + 1)];
-        (corners, fx - x0 as f64, fy - y0 as f64)
+        let at = [(x0, y0), (x0 + 1, y0), (x0, y0 + 1), (x0 + 1, y0 + 1)];
+        let corners = at.map(|(x, y)| self.cell(x, y));
+        let faces = if with_faces { at.map(|(x, y)| self.face_bits(x, y)) } else { [0; 4] };
+        (corners, faces, fx - x0 as f64, fy - y0 as f64)
     }
 
     fn interpolate(&self, [v00, v10, v01, v11]: [f32; 4], tx: f64, ty: f64) -> (f64, f64, f64) {
@@ -556,6 +640,7 @@ impl LikelihoodField {
         LikelihoodField {
             geometry,
             values,
+            faces: Vec::new(),
             unknown: 0.0,
             k: self.k,
             reach: self.reach,

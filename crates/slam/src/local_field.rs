@@ -13,7 +13,8 @@
 use rfidbot_gridmap::floor_index;
 
 use crate::distance::chamfer;
-use crate::likelihood::{LikelihoodField, Segment};
+use crate::faces::face_bit;
+use crate::likelihood::{LikelihoodField, Seen};
 
 /// Tile edge, cells: the unit of work after an insertion (a multiple of the coarse factor).
 const TILE: usize = 32;
@@ -33,7 +34,7 @@ pub(crate) struct LocalField {
     /// Each cell's value from `d2`, before unknown space is marked (worked out when `d2`
     /// changes, not for every cell of a tile worked out again).
     raw: Vec<f32>,
-    /// Cells some ray crossed.
+    /// Cells some ray or shadow crossed.
     seen: Vec<bool>,
     /// Each cell's distance to unseen space, chamfer steps (capped).
     to_unseen: Vec<u32>,
@@ -47,18 +48,12 @@ pub(crate) struct LocalField {
 }
 
 impl LocalField {
-    /// The field of wall points `points` (one per half cell) and the seen `rays`, as
-    /// [`LikelihoodField::new`] and [`LikelihoodField::with_unknown`] build it.
-    pub fn build(
-        points: &[[f64; 2]],
-        rays: &[Segment],
-        resolution: f64,
-        sigma: f64,
-        margin: f64,
-    ) -> LocalField {
+    /// The field of wall points `points` (one per half cell) and what was `seen`, as
+    /// [`LikelihoodField::new`] and [`LikelihoodField::with_seen`] build it.
+    pub fn build(points: &[[f64; 2]], seen: &Seen, resolution: f64, sigma: f64, margin: f64) -> LocalField {
         let (field, d2) = LikelihoodField::with_distances(points, resolution, sigma, margin);
         let raw = field.values().to_vec();
-        let (fine, seen, to_unseen) = field.with_unknown_mask(rays);
+        let (fine, seen, to_unseen) = field.with_unknown_mask(&seen.rays, &seen.shadows);
         let coarse = fine.max_pooled(COARSE);
         let g = fine.geometry;
         let half = resolution / 2.0;
@@ -104,8 +99,8 @@ impl LocalField {
             .then(|| y as usize * self.occupied_width + x as usize)
     }
 
-    /// Adds a scan: its wall points (world frame, one per half cell) and its seen rays.
-    pub fn insert(&mut self, points: &[[f64; 2]], rays: &[Segment]) {
+    /// Adds a scan: its wall points (world frame, one per half cell) and what it saw.
+    pub fn insert(&mut self, points: &[[f64; 2]], what: &Seen) {
         let g = self.fine.geometry;
         let tiles_x = g.width.div_ceil(TILE);
         let tiles_y = g.height.div_ceil(TILE);
@@ -135,7 +130,7 @@ impl LocalField {
         // A newly seen cell changes how far unseen space is, for cells up to the cap away.
         let reach = (self.fine.unseen_cap() / crate::distance::STEP) as usize;
         let mut seen = std::mem::take(&mut self.seen);
-        self.fine.see(&mut seen, rays, |i| {
+        let mut newly = |i: usize| {
             let (x, y) = (i % g.width, i / g.width);
             let (tx0, tx1) = (x.saturating_sub(reach) / TILE, ((x + reach) / TILE).min(tiles_x - 1));
             let (ty0, ty1) = (y.saturating_sub(reach) / TILE, ((y + reach) / TILE).min(tiles_y - 1));
@@ -145,7 +140,28 @@ impl LocalField {
                     unseen_moved[ty * tiles_x + tx] = true;
                 }
             }
+        };
+        // A cell a ray crosses has no face bits; one seen only through shadows keeps theirs
+        // (only the order of the bits' changes differs from a rebuild's).
+        let mut faces = std::mem::take(self.fine.faces_mut());
+        self.fine.walk(what.rays.iter().map(|r| (r, ())), |(), i| {
+            faces[i] = 0;
+            if !seen[i] {
+                seen[i] = true;
+                newly(i);
+            }
         });
+        let shadows = what.shadows.iter().map(|(s, n)| (s, face_bit(n[0], n[1])));
+        self.fine.walk(shadows, |bit, i| {
+            if !seen[i] {
+                seen[i] = true;
+                faces[i] = bit;
+                newly(i);
+            } else if faces[i] != 0 {
+                faces[i] |= bit;
+            }
+        });
+        *self.fine.faces_mut() = faces;
         self.seen = seen;
         // The distances to unseen space, over each run of neighbouring tiles in a row at once
         // (the margin a tile's window needs is shared by its neighbours'), then the values.
@@ -228,37 +244,38 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    /// A room's walls seen from `(x, y)`: points every half cell on the walls within 3 m
-    /// and the rays to them.
-    fn scan_from(x: f64, y: f64) -> (Vec<[f64; 2]>, Vec<Segment>) {
+    /// A room's walls seen from `(x, y)`: points every half cell on the walls within 3 m,
+    /// the rays to them and the shadows behind them.
+    fn scan_from(x: f64, y: f64) -> (Vec<[f64; 2]>, Seen) {
         sparse_scan_from(x, y, 1)
     }
 
     /// [`scan_from`] with a ray to only every `every`th point: unseen gaps between the rays
     /// inside the room, as a long-range scan's beams leave far out.
-    fn sparse_scan_from(x: f64, y: f64, every: usize) -> (Vec<[f64; 2]>, Vec<Segment>) {
+    fn sparse_scan_from(x: f64, y: f64, every: usize) -> (Vec<[f64; 2]>, Seen) {
         let mut points = Vec::new();
-        let mut rays = Vec::new();
-        let mut wall = |p: [f64; 2]| {
+        let mut seen = Seen::default();
+        let mut wall = |p: [f64; 2], normal: [f64; 2]| {
             if (p[0] - x).hypot(p[1] - y) < 3.0 {
                 if points.len() % every == 0 {
-                    rays.push(([x, y], p));
+                    seen.rays.push(([x, y], p));
                 }
+                seen.shadows.push(((p, [p[0] + 0.21 * normal[0], p[1] + 0.21 * normal[1]]), normal));
                 points.push(p);
             }
         };
         for i in 0..=160 {
             let t = i as f64 * 0.025;
-            wall([t, 0.0]);
-            wall([t, 2.5]);
-            wall([0.0, t.min(2.5)]);
-            wall([4.0, t.min(2.5)]);
+            wall([t, 0.0], [0.0, -1.0]);
+            wall([t, 2.5], [0.0, 1.0]);
+            wall([0.0, t.min(2.5)], [-1.0, 0.0]);
+            wall([4.0, t.min(2.5)], [1.0, 0.0]);
         }
-        (points, rays)
+        (points, seen)
     }
 
     /// Only the points whose half cell holds no earlier one: what an insertion keeps.
-    fn first_per_half_cell(scans: &[(Vec<[f64; 2]>, Vec<Segment>)]) -> Vec<[f64; 2]> {
+    fn first_per_half_cell(scans: &[(Vec<[f64; 2]>, Seen)]) -> Vec<[f64; 2]> {
         let mut taken = std::collections::HashSet::new();
         let mut out = Vec::new();
         for (points, _) in scans {
@@ -271,11 +288,12 @@ mod tests {
         out
     }
 
+    /// The same values and face bits in every cell.
     fn same(a: &LikelihoodField, b: &LikelihoodField) -> bool {
         let g = a.geometry;
+        let cell = |f: &LikelihoodField, x, y| (f.cell(x, y).to_bits(), f.face_bits(x, y));
         g == b.geometry
-            && (0..g.height as i64)
-                .all(|y| (0..g.width as i64).all(|x| a.cell(x, y).to_bits() == b.cell(x, y).to_bits()))
+            && (0..g.height as i64).all(|y| (0..g.width as i64).all(|x| cell(a, x, y) == cell(b, x, y)))
     }
 
     proptest! {
@@ -286,11 +304,14 @@ mod tests {
         ) {
             let scans: Vec<_> = xs.iter().map(|&(x, y)| sparse_scan_from(x, y, every)).collect();
             let all_points = first_per_half_cell(&scans);
-            let all_rays: Vec<Segment> = scans.iter().flat_map(|s| s.1.clone()).collect();
+            let all = Seen {
+                rays: scans.iter().flat_map(|s| s.1.rays.clone()).collect(),
+                shadows: scans.iter().flat_map(|s| s.1.shadows.clone()).collect(),
+            };
             // A grid large enough for every scan, so that nothing is left out.
             let mut grid_points = all_points.clone();
             grid_points.extend([[-0.5, -0.5], [4.5, 3.0]]);
-            let reference = LocalField::build(&grid_points, &all_rays, 0.05, 0.07, 0.5);
+            let reference = LocalField::build(&grid_points, &all, 0.05, 0.07, 0.5);
             let mut first = grid_points[grid_points.len() - 2..].to_vec();
             first.extend(first_per_half_cell(&scans[..1]));
             let mut grown = LocalField::build(&first, &scans[0].1, 0.05, 0.07, 0.5);
@@ -298,6 +319,10 @@ mod tests {
                 grown.insert(&s.0, &s.1);
             }
             prop_assert!(same(&grown.fine, &reference.fine));
+            // Shadows were seen through their faces only: some cells have bits.
+            let g = reference.fine.geometry;
+            let bits = (0..g.height as i64).any(|y| (0..g.width as i64).any(|x| reference.fine.face_bits(x, y) != 0));
+            prop_assert!(bits);
             prop_assert!(same(&grown.coarse, &reference.coarse));
             prop_assert_eq!(grown.points(), reference.points());
         }
@@ -325,7 +350,11 @@ mod tests {
         let (points, rays) = scan_from(1.0, 1.2);
         let mut field = LocalField::build(&points, &rays, 0.05, 0.07, 0.3);
         let n = field.points();
-        field.insert(&[[40.0, 40.0], [-30.0, 1.0]], &[([1.0, 1.2], [40.0, 40.0])]);
+        let far = Seen {
+            rays: vec![([1.0, 1.2], [40.0, 40.0])],
+            shadows: vec![(([40.0, 40.0], [40.0, 40.2]), [0.0, 1.0])],
+        };
+        field.insert(&[[40.0, 40.0], [-30.0, 1.0]], &far);
         assert_eq!(field.points(), n);
     }
 }

@@ -16,7 +16,7 @@ use crate::calibration::{OdometryCalibration, SEGMENT_METRES};
 use crate::cell_means::{CellTable, cell_means};
 use crate::corners::Corners;
 use crate::graph::{Edge, diagonal, in_frame, optimize};
-use crate::likelihood::{LikelihoodField, Segment};
+use crate::likelihood::{LikelihoodField, Seen, Segment, Shadow};
 use crate::local_field::LocalField;
 use crate::matcher::{FULL_COVERAGE, Window, correlative, coverage, hessian, refine, weak_prior};
 use crate::odometry_noise::OdometryNoise;
@@ -387,8 +387,11 @@ struct Tentative {
 /// What a scan contributes to a likelihood field, in the robot frame.
 #[derive(Clone, Debug, Default)]
 struct ScanGeometry {
-    /// Segments known to be seen.
+    /// Segments known to be seen from any side: beams and walls.
     seen: Vec<Segment>,
+    /// The shadows behind the walls, each from a wall's sample along its normal away from the
+    /// laser: seen only through the wall's face.
+    shadows: Vec<Shadow>,
     /// Points on its walls, every half cell.
     walls: Vec<[f64; 2]>,
 }
@@ -512,7 +515,12 @@ impl Mapper {
     /// Behind a wall, not past its end: the shadow falls along the wall's normal. Next to a
     /// door jamb's base (a corner that opens towards the laser, a short face beside it), it is
     /// no deeper than the sample is from that corner (but half a cell): behind a jamb is the
-    /// corridor beyond it, not wall (see `corners`).
+    /// corridor beyond it, not wall (see `corners`). A shadow is known only from the face's
+    /// side: a scan from the other side sees the wall's far face in it, a wall's thickness from
+    /// the face the map saw, and scored there each match was pulled back by it (office-grid's
+    /// map came out 0.31 % short with perfect odometry). So a shadow keeps the normal of its
+    /// face, measured along the run of joined wall about it ([`face_chords`]), and is scored
+    /// only by rays through that face (see `faces`).
     ///
     /// Walls: the [`wall_segments`](Self::wall_segments) sampled every half cell. A wall seen
     /// far away or at a grazing angle is a row of dots 10 cm to metres apart; a field of dots
@@ -541,8 +549,8 @@ impl Mapper {
         // Allocated at their final size (grown a push at a time, their reallocations and
         // copying were a third of the work).
         let samples: usize = segments.iter().map(|(_, _, steps)| steps + 1).sum();
-        let mut seen = Vec::with_capacity(scan.ranges.len().div_ceil(step) + segments.len() + samples);
-        let mut walls = Vec::with_capacity(samples);
+        let mut seen = Vec::with_capacity(scan.ranges.len().div_ceil(step) + segments.len());
+        let (mut shadows, mut walls) = (Vec::with_capacity(samples), Vec::with_capacity(samples));
         for (i, &r) in scan.ranges.iter().enumerate().step_by(step) {
             let length = if usable[i] {
                 f64::from(r)
@@ -553,29 +561,37 @@ impl Mapper {
             };
             seen.push(([laser.x, laser.y], frame.point(length, directions[i])));
         }
-        for (k, ((a, b), length, steps)) in segments.into_iter().enumerate() {
+        let chords = face_chords(&segments, FACE_SPAN * o.sigma);
+        for (k, (((a, b), length, steps), chord)) in segments.into_iter().zip(chords).enumerate() {
             seen.push((a, b));
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-            // Away from the laser: along the normal, or the beam for a lone reading.
-            let (mut nx, mut ny) = if length > 1e-9 {
-                (-dy / length, dx / length)
-            } else {
-                let (bx, by) = (a[0] - laser.x, a[1] - laser.y);
-                let r = bx.hypot(by).max(1e-9);
-                (bx / r, by / r)
+            // Away from the laser: the normal of `[ux, uy]`, or the beam for a lone reading.
+            let away = |ux: f64, uy: f64, length: f64| {
+                let (mut nx, mut ny) = if length > 1e-9 {
+                    (-uy / length, ux / length)
+                } else {
+                    let (bx, by) = (a[0] - laser.x, a[1] - laser.y);
+                    let r = bx.hypot(by).max(1e-9);
+                    (bx / r, by / r)
+                };
+                if nx * (a[0] - laser.x) + ny * (a[1] - laser.y) < 0.0 {
+                    (nx, ny) = (-nx, -ny);
+                }
+                [nx, ny]
             };
-            if nx * (a[0] - laser.x) + ny * (a[1] - laser.y) < 0.0 {
-                (nx, ny) = (-nx, -ny);
-            }
+            // The shadow falls along the segment's own normal; the face it is seen through
+            // is the run's (one segment's direction is mostly the readings' noise).
+            let [nx, ny] = away(dx, dy, length);
+            let face = away(chord[0], chord[1], chord[0].hypot(chord[1]));
             for i in 0..=steps {
                 let t = i as f64 / steps as f64;
                 let p = [a[0] + t * dx, a[1] + t * dy];
                 let depth = shadow.min(corners.distance(k, p).max(half));
-                seen.push((p, [p[0] + nx * depth, p[1] + ny * depth]));
+                shadows.push(((p, [p[0] + nx * depth, p[1] + ny * depth]), face));
                 walls.push(p);
             }
         }
-        ScanGeometry { seen, walls }
+        ScanGeometry { seen, shadows, walls }
     }
 
     /// Node `i`'s [`ScanGeometry`], from the cache of the latest ones when it is there.
@@ -602,7 +618,7 @@ impl Mapper {
 
     /// The field's material for scans `nodes` in the world: the seen segments, and the walls
     /// as one point (their mean) per half cell.
-    fn world_map(&mut self, nodes: &[usize]) -> (Vec<[f64; 2]>, Vec<Segment>) {
+    fn world_map(&mut self, nodes: &[usize]) -> (Vec<[f64; 2]>, Seen) {
         let geometries: Vec<_> = nodes.iter().map(|&i| self.geometry(i)).collect();
         let mut cells = std::mem::take(&mut self.cells);
         let map = self.assemble(nodes, &geometries, Some(&mut cells));
@@ -617,7 +633,7 @@ impl Mapper {
         &self,
         nodes: &[usize],
         geometries: &foldhash::HashMap<usize, Arc<ScanGeometry>>,
-    ) -> (Vec<[f64; 2]>, Vec<Segment>) {
+    ) -> (Vec<[f64; 2]>, Seen) {
         let found: Vec<_> = nodes
             .iter()
             .map(|i| {
@@ -637,15 +653,20 @@ impl Mapper {
         nodes: &[usize],
         geometries: &[Arc<ScanGeometry>],
         cells: Option<&mut CellTable>,
-    ) -> (Vec<[f64; 2]>, Vec<Segment>) {
+    ) -> (Vec<[f64; 2]>, Seen) {
         let half = self.options.resolution / 2.0;
         let mut walls: Vec<[f64; 2]> = Vec::with_capacity(geometries.iter().map(|g| g.walls.len()).sum());
-        let mut seen = Vec::with_capacity(geometries.iter().map(|g| g.seen.len()).sum());
+        let mut seen = Seen {
+            rays: Vec::with_capacity(geometries.iter().map(|g| g.seen.len()).sum()),
+            shadows: Vec::with_capacity(geometries.iter().map(|g| g.shadows.len()).sum()),
+        };
         for (&i, g) in nodes.iter().zip(geometries) {
             let pose = self.nodes[i].pose;
             let (s, c) = pose.theta.sin_cos();
             let world = |p: &[f64; 2]| [pose.x + c * p[0] - s * p[1], pose.y + s * p[0] + c * p[1]];
-            seen.extend(g.seen.iter().map(|(a, b)| (world(a), world(b))));
+            seen.rays.extend(g.seen.iter().map(|(a, b)| (world(a), world(b))));
+            let turn = |n: &[f64; 2]| [c * n[0] - s * n[1], s * n[0] + c * n[1]];
+            seen.shadows.extend(g.shadows.iter().map(|((a, b), n)| ((world(a), world(b)), turn(n))));
             walls.extend(g.walls.iter().map(world));
         }
         (cell_means(&walls, half, cells), seen)
@@ -1137,6 +1158,39 @@ fn ray_step(increment: f64, resolution: f64) -> usize {
     if step.is_finite() { step.clamp(1.0, 64.0) as usize } else { 1 }
 }
 
+/// The span, in spreads, over which a wall's face direction is measured ([`face_chords`]).
+const FACE_SPAN: f64 = 4.0;
+
+/// The direction of the face of each of `segments` (wall segments in beam order, with their
+/// lengths and samples): the chord of the run of joined segments about it, at least `span`
+/// long where the run is (a lone reading's is none). One segment's own direction is the
+/// readings' noise: a URG's readings 2 m out are 1.2 cm apart and 2 cm noisy.
+fn face_chords(segments: &[(Segment, f64, usize)], span: f64) -> Vec<[f64; 2]> {
+    let joined = |k: usize| {
+        let (b, a) = (segments[k].0.1, segments[k + 1].0.0);
+        b.map(f64::to_bits) == a.map(f64::to_bits)
+    };
+    let chord = |lo: usize, hi: usize| {
+        let (a, b) = (segments[lo].0.0, segments[hi].0.1);
+        [b[0] - a[0], b[1] - a[1]]
+    };
+    (0..segments.len())
+        .map(|k| {
+            let (mut lo, mut hi) = (k, k);
+            while chord(lo, hi)[0].hypot(chord(lo, hi)[1]) < span {
+                let left = lo > 0 && joined(lo - 1);
+                let right = hi + 1 < segments.len() && joined(hi);
+                if !left && !right {
+                    break;
+                }
+                lo -= usize::from(left);
+                hi += usize::from(right);
+            }
+            chord(lo, hi)
+        })
+        .collect()
+}
+
 /// A chain edge's information no better than a few millimetres and a few hundredths of a
 /// degree, `(Λ⁻¹ + S)⁻¹` (a match's Hessian alone would claim far more, and its errors from
 /// scan to scan are not independent).
@@ -1265,7 +1319,7 @@ mod tests {
             let g = mapper.scan_geometry(&scan);
             let field = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5);
             let geometry = field.geometry;
-            let (_, seen, _) = field.with_unknown_mask(&g.seen);
+            let (_, seen, _) = field.with_unknown_mask(&g.seen, &g.shadows);
             let count = |x0: f64, x1: f64| {
                 let mut n = 0;
                 let mut x = x0;
@@ -1286,6 +1340,57 @@ mod tests {
                 front as f64 >= least * behind as f64,
                 "at {resolution} m: {front} seen in front, {behind} behind"
             );
+        }
+    }
+
+    #[test]
+    fn a_walls_far_face_is_not_scored_against_the_face_the_map_saw() {
+        // The map saw the wall x = 3 from the origin; the wall is 10 cm thick.
+        let o = MapperOptions::default();
+        let mapper = Mapper::new(o.clone());
+        let increment = 1f64.to_radians();
+        let scan = LaserScan {
+            angle_min: -90f64.to_radians(),
+            angle_increment: increment,
+            range_min: 0.1,
+            range_max: 80.0,
+            ranges: (0..181)
+                .map(|i| {
+                    let a = -std::f64::consts::FRAC_PI_2 + i as f64 * increment;
+                    let r = 3.0 / a.cos();
+                    if a.cos() > 0.0 && (r * a.sin()).abs() < 4.0 { r as f32 } else { 0.0 }
+                })
+                .collect(),
+            ..Default::default()
+        };
+        let g = mapper.scan_geometry(&scan);
+        let field = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5)
+            .with_seen(&Seen { rays: g.seen.clone(), shadows: g.shadows.clone() });
+        let ys: Vec<f64> = (-20..=20).map(|i| f64::from(i) * 0.05).collect();
+        // Its far face, 10 cm behind: in the shadow (known to a ray from the map's side) ...
+        let far = |y: f64| [3.11, y];
+        let from = |at: [f64; 2], p: [f64; 2]| [p[0] - at[0], p[1] - at[1]];
+        assert!(ys.iter().all(|&y| field.nearest_seen(far(y)[0], y, from([0.0, y], far(y))) >= 0.0));
+        // ... but not to a scan from the other side, head-on or grazing.
+        for at in [[6.0, 0.0], [4.5, 3.0], [4.0, -3.0]] {
+            let known: Vec<f64> = ys
+                .iter()
+                .filter(|&&y| {
+                    let (p, ray) = (far(y), from(at, far(y)));
+                    field.nearest_seen(p[0], p[1], ray) >= 0.0 || field.sample_seen(p[0], p[1], ray).is_some()
+                })
+                .copied()
+                .collect();
+            assert!(known.is_empty(), "from {at:?} the far face is known at y = {known:?}");
+        }
+        // A reading whose noise carried it 4 cm through the face the map saw is scored, the
+        // whole of the shadow's depth that is vouched for, from head-on to 60° off.
+        for at in [[0.0, 0.0], [1.0, 1.0], [1.5, -1.5]] {
+            for &y in &ys {
+                let p = [3.04, y];
+                let v = field.sample_seen(p[0], p[1], from(at, p));
+                assert!(v.is_some_and(|(v, _, _)| v > 0.75), "from {at:?}, y = {y}: {v:?}");
+            }
         }
     }
 

@@ -93,17 +93,27 @@ fn spread_of(candidates: &[(f64, f64, i64, i64)], cell: f64) -> Spread {
     }
 }
 
-fn transform(points: &[[f64; 2]], pose: Pose2) -> impl Iterator<Item = [f64; 2]> + '_ {
+/// `points` (robot frame) at `pose` as rays from the robot, world frame: the direction each
+/// point was seen in (the laser's offset on the robot is small beside the ranges).
+fn rays(points: &[[f64; 2]], pose: Pose2) -> impl Iterator<Item = [f64; 2]> + '_ {
     let (s, c) = pose.theta.sin_cos();
-    points.iter().map(move |p| [pose.x + c * p[0] - s * p[1], pose.y + s * p[0] + c * p[1]])
+    points.iter().map(move |p| [c * p[0] - s * p[1], s * p[0] + c * p[1]])
 }
 
-/// Sum and count of the known field values at `points` (already placed in the world).
-fn known_sum(field: &LikelihoodField, points: impl Iterator<Item = [f64; 2]>) -> (f64, usize) {
-    points.fold((0.0, 0), |(s, n), p| {
-        let v = field.nearest(p[0], p[1]);
-        if v >= 0.0 { (s + f64::from(v), n + 1) } else { (s, n) }
-    })
+/// The field values (unknown: negative) of `points` (robot frame) at `pose`, each seen along
+/// its ray ([`LikelihoodField::nearest_seen`]).
+fn values<'a>(
+    field: &'a LikelihoodField,
+    points: &'a [[f64; 2]],
+    pose: Pose2,
+) -> impl Iterator<Item = f32> + 'a {
+    rays(points, pose).map(move |r| field.nearest_seen(pose.x + r[0], pose.y + r[1], r))
+}
+
+/// Sum and count of the known field values of `points` (robot frame) at `pose`.
+fn known_sum(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2) -> (f64, usize) {
+    values(field, points, pose)
+        .fold((0.0, 0), |(s, n), v| if v >= 0.0 { (s + f64::from(v), n + 1) } else { (s, n) })
 }
 
 /// The share of a scan on known space from which its score is the plain mean of its known
@@ -124,27 +134,27 @@ fn mean_known(sum: f64, known: usize, total: usize) -> f64 {
 /// The mean field value of `points` (robot frame) at `pose`, over the points on known space,
 /// on the field's [`score_scale`](LikelihoodField::score_scale).
 pub fn score(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2) -> f64 {
-    let (s, n) = known_sum(field, transform(points, pose));
+    let (s, n) = known_sum(field, points, pose);
     mean_known(s, n, points.len()) * field.score_scale()
 }
 
 /// The sum of the known values of `points` (robot frame) at `pose` over all the points (one on
 /// unknown space counts 0), on the field's [`score_scale`](LikelihoodField::score_scale).
 pub fn total_score(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2) -> f64 {
-    let (s, _) = known_sum(field, transform(points, pose));
+    let (s, _) = known_sum(field, points, pose);
     s / points.len().max(1) as f64 * field.score_scale()
 }
 
 /// The share of `points` (robot frame) at `pose` that fall on the field's known space.
 pub fn coverage(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2) -> f64 {
-    let (_, known) = known_sum(field, transform(points, pose));
+    let (_, known) = known_sum(field, points, pose);
     known as f64 / points.len().max(1) as f64
 }
 
 /// The share of `points` (robot frame) at `pose` that fall on the field's known space where
 /// it holds less than `floor`: where the map saw through, no wall near, but the scan ends.
 pub fn contradicted(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2, floor: f32) -> f64 {
-    let n = transform(points, pose).filter(|p| (0.0..floor).contains(&field.nearest(p[0], p[1]))).count();
+    let n = values(field, points, pose).filter(|v| (0.0..floor).contains(v)).count();
     n as f64 / points.len().max(1) as f64
 }
 
@@ -444,6 +454,12 @@ pub fn correlative(
             }
         }
     }
+    // The search sums the cells as they are; where some are seen only through shadows, its
+    // best scores as the refinement would score it (each point along its ray), so that the
+    // two compare.
+    if fine.has_faces() && best.score >= 0.0 {
+        best.score = score(fine, points, best.pose);
+    }
     best
 }
 
@@ -482,9 +498,10 @@ pub fn refine(
         let mut h = prior;
         let mut g = prior * offset(pose);
         for p in points {
-            let wx = pose.x + c * p[0] - s * p[1];
-            let wy = pose.y + s * p[0] + c * p[1];
-            let Some((v, dx, dy)) = field.sample_known(wx, wy) else { continue };
+            let ray = [c * p[0] - s * p[1], s * p[0] + c * p[1]];
+            let Some((v, dx, dy)) = field.sample_seen(pose.x + ray[0], pose.y + ray[1], ray) else {
+                continue;
+            };
             let r = 1.0 - v;
             let dtheta = dx * (-s * p[0] - c * p[1]) + dy * (c * p[0] - s * p[1]);
             // r = 1 − M: its Jacobian is −∇M.
@@ -500,8 +517,8 @@ pub fn refine(
     }
     let cost = |pose: Pose2| {
         let (mut sum, mut n) = (0.0, 0usize);
-        for q in transform(points, pose) {
-            if let Some((v, _, _)) = field.sample_known(q[0], q[1]) {
+        for r in rays(points, pose) {
+            if let Some((v, _, _)) = field.sample_seen(pose.x + r[0], pose.y + r[1], r) {
                 sum += (1.0 - v).powi(2);
                 n += 1;
             }
@@ -520,9 +537,8 @@ pub fn hessian(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2) -> nal
     let (s, c) = pose.theta.sin_cos();
     let mut h = nalgebra::Matrix3::<f64>::zeros();
     for p in points {
-        let wx = pose.x + c * p[0] - s * p[1];
-        let wy = pose.y + s * p[0] + c * p[1];
-        let Some((_, dx, dy)) = field.sample_known(wx, wy) else { continue };
+        let ray = [c * p[0] - s * p[1], s * p[0] + c * p[1]];
+        let Some((_, dx, dy)) = field.sample_seen(pose.x + ray[0], pose.y + ray[1], ray) else { continue };
         let dtheta = dx * (-s * p[0] - c * p[1]) + dy * (c * p[0] - s * p[1]);
         let j = nalgebra::Vector3::new(dx, dy, dtheta);
         h += j * j.transpose();

@@ -6,7 +6,7 @@ use rfidbot_msgs::{Pose2, normalize_angle};
 
 use super::{Mapper, MapperOptions, Tentative, translation_conditioning};
 use crate::graph::{Edge, diagonal, in_frame};
-use crate::likelihood::{Bounds, LikelihoodField, Segment};
+use crate::likelihood::{Bounds, LikelihoodField, Seen};
 use crate::matcher::{Window, contradicted, correlative, coverage, hessian, refine, total_score, weak_prior};
 use crate::uncertainty::Uncertainty;
 
@@ -196,7 +196,7 @@ impl Mapper {
         &self,
         k: usize,
         map: &[[f64; 2]],
-        seen: &[Segment],
+        seen: &Seen,
         uncertainty: Option<Uncertainty>,
         window: Window,
     ) -> Option<Closure> {
@@ -227,7 +227,7 @@ impl Mapper {
         j: usize,
         k: usize,
         map: &[[f64; 2]],
-        seen: &[Segment],
+        seen: &Seen,
         rival: Option<Pose2>,
     ) -> bool {
         let o = &self.options;
@@ -296,7 +296,7 @@ impl Mapper {
         &self,
         k: usize,
         map: &[[f64; 2]],
-        seen: &[Segment],
+        seen: &Seen,
         fit: Pose2,
         uncertainty: Option<Uncertainty>,
     ) -> Option<Closure> {
@@ -324,7 +324,7 @@ impl Mapper {
         &self,
         k: usize,
         map: &[[f64; 2]],
-        seen: &[Segment],
+        seen: &Seen,
         window: Window,
         search: Search,
     ) -> Result<Closure, Rejection> {
@@ -338,7 +338,7 @@ impl Mapper {
 
     /// A closure of scan `k` with `j`'s map (`map`, `seen`) searched in a `wide` window, held
     /// for a second to confirm it ([`Mapper::hold_for_confirmation`]).
-    fn try_wide_closure(&mut self, j: usize, k: usize, map: &[[f64; 2]], seen: &[Segment], wide: Window) {
+    fn try_wide_closure(&mut self, j: usize, k: usize, map: &[[f64; 2]], seen: &Seen, wide: Window) {
         let me = self.nodes[k].pose;
         let Ok(Closure { pose, information, .. }) = self.search_map(k, map, seen, wide, Search::Wide) else {
             return;
@@ -526,7 +526,7 @@ pub(super) enum Rejection {
 /// in `window`: only where they can land (the whole map's field is a few times larger).
 fn closure_field(
     map: &[[f64; 2]],
-    seen: &[Segment],
+    seen: &Seen,
     points: &[[f64; 2]],
     guess: Pose2,
     window: Window,
@@ -537,7 +537,7 @@ fn closure_field(
         Some(keep) => LikelihoodField::cropped(map, o.resolution, o.sigma, margin, keep),
         None => LikelihoodField::new(map, o.resolution, o.sigma, margin),
     }
-    .with_unknown(seen)
+    .with_seen(seen)
 }
 
 /// Where `points` (robot frame) can land when matched about `guess` in `window`: the search
@@ -645,7 +645,7 @@ pub(super) fn closure_search(
 fn across_look_alike(
     points: &[[f64; 2]],
     map: &[[f64; 2]],
-    seen: &[Segment],
+    seen: &Seen,
     fit: Pose2,
     axis: f64,
     window: f64,
@@ -671,7 +671,7 @@ fn across_look_alike(
 fn far_look_alike(
     points: &[[f64; 2]],
     map: &[[f64; 2]],
-    seen: &[Segment],
+    seen: &Seen,
     fit: Pose2,
     window: f64,
     reach: f64,
@@ -694,7 +694,7 @@ fn far_look_alike(
 fn better_fit<K>(
     points: &[[f64; 2]],
     map: &[[f64; 2]],
-    seen: &[Segment],
+    seen: &Seen,
     fit: Pose2,
     reach: f64,
     window: f64,
@@ -790,7 +790,7 @@ mod tests {
 
     /// Two old scans (a pass through the room) and two new ones the graph has 1.5 m and 3°
     /// off, as after a long stretch of odometry alone.
-    fn a_pass_and_a_late_return(error: Pose2) -> (Mapper, Vec<[f64; 2]>, Vec<Segment>, [Pose2; 4]) {
+    fn a_pass_and_a_late_return(error: Pose2) -> (Mapper, Vec<[f64; 2]>, Seen, [Pose2; 4]) {
         let truth = [
             Pose2::new(2.0, 1.5, 0.3),
             Pose2::new(3.0, 1.8, 0.2),
@@ -799,10 +799,10 @@ mod tests {
         ];
         let mut mapper = Mapper::new(MapperOptions::default());
         let (walls, _) = room_seen_from(truth[0]);
-        let mut seen = Vec::new();
+        let mut seen = Seen::default();
         for (i, t) in truth.iter().enumerate() {
             let (_, scan) = room_seen_from(*t);
-            seen.extend(walls.iter().map(|w| ([t.x, t.y], *w)));
+            seen.rays.extend(walls.iter().map(|w| ([t.x, t.y], *w)));
             let pose = if i < 2 { *t } else { error.compose(t) };
             let travel = [0.0, 3.0, 50.0, 53.0][i];
             mapper.nodes.push(Node {
@@ -1065,7 +1065,8 @@ mod tests {
         let truth = Pose2::new(0.31, 0.137, 0.0);
         let (_, _, scan) = corridor_seen_from(truth);
         let walls = corridor_walls();
-        let seen: Vec<Segment> = walls.iter().map(|w| ([truth.x, truth.y], *w)).collect();
+        let seen =
+            Seen { rays: walls.iter().map(|w| ([truth.x, truth.y], *w)).collect(), shadows: Vec::new() };
         // The graph has the scan `across` metres off across the corridor, unsure by a metre.
         let returned = |across: f64, sigma: f64| {
             let guess = Pose2::new(truth.x + 0.5, truth.y + across, truth.theta);
@@ -1099,10 +1100,10 @@ mod tests {
 
     /// The corridor's walls, a scan of both walls within 5 m of `at` (the pairs alternate:
     /// every third point takes from both), and the rays that saw the walls from `at`.
-    fn both_walls_seen_from(at: Pose2) -> (Vec<[f64; 2]>, Vec<[f64; 2]>, Vec<Segment>) {
+    fn both_walls_seen_from(at: Pose2) -> (Vec<[f64; 2]>, Vec<[f64; 2]>, Seen) {
         let walls = corridor_walls();
         let scan = view_from(at, walls.iter().step_by(3).filter(|w| (w[0] - at.x).abs() < 5.0).copied());
-        let seen = walls.iter().map(|w| ([at.x, at.y], *w)).collect();
+        let seen = Seen { rays: walls.iter().map(|w| ([at.x, at.y], *w)).collect(), shadows: Vec::new() };
         (walls, scan, seen)
     }
 

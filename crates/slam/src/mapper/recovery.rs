@@ -72,7 +72,9 @@ pub(super) fn fits_shared_better(
 ) -> bool {
     let (mut sum_prediction, mut sum_found, mut shared) = (0.0, 0.0, 0usize);
     for (p, q) in in_world(points, prediction).into_iter().zip(in_world(points, found)) {
-        let (a, b) = (field.nearest(p[0], p[1]), field.nearest(q[0], q[1]));
+        let ray = |w: [f64; 2], at: Pose2| [w[0] - at.x, w[1] - at.y];
+        let a = field.nearest_seen(p[0], p[1], ray(p, prediction));
+        let b = field.nearest_seen(q[0], q[1], ray(q, found));
         if a >= 0.0 && b >= 0.0 {
             sum_prediction += f64::from(a);
             sum_found += f64::from(b);
