@@ -1284,6 +1284,26 @@ mod tests {
         assert_eq!(pins_motion(&diagonal(1e9, 1e9, bar * 0.99), &spin, 0.0), (false, false));
     }
 
+    /// A noise-free scan through 1° beams of the wall x = 3 ahead, y within ±4 (the rest: no
+    /// return).
+    fn wall_ahead() -> LaserScan {
+        let increment = 1f64.to_radians();
+        LaserScan {
+            angle_min: -90f64.to_radians(),
+            angle_increment: increment,
+            range_min: 0.1,
+            range_max: 80.0,
+            ranges: (0..181)
+                .map(|i| {
+                    let a = -std::f64::consts::FRAC_PI_2 + i as f64 * increment;
+                    let r = 3.0 / a.cos();
+                    if a.cos() > 0.0 && (r * a.sin()).abs() < 4.0 { r as f32 } else { 0.0 }
+                })
+                .collect(),
+            ..Default::default()
+        }
+    }
+
     #[test]
     fn rays_are_dense_enough_to_know_a_wall_in_front_as_well_as_behind() {
         // Every other of a URG's 0.35° beams, every one of a SICK's 1°; nonsense, every one.
@@ -1300,23 +1320,7 @@ mod tests {
         for (resolution, least) in [(0.03, 0.5), (0.05, 0.85), (0.1, 0.85)] {
             let o = MapperOptions { resolution, ..MapperOptions::default() };
             let mapper = Mapper::new(o.clone());
-            let increment = 1f64.to_radians();
-            let scan = LaserScan {
-                angle_min: -90f64.to_radians(),
-                angle_increment: increment,
-                range_min: 0.1,
-                range_max: 80.0,
-                ranges: (0..181)
-                    .map(|i| {
-                        let a = -std::f64::consts::FRAC_PI_2 + i as f64 * increment;
-                        // The wall x = 3, y within ±4 (the rest: no return).
-                        let r = 3.0 / a.cos();
-                        if a.cos() > 0.0 && (r * a.sin()).abs() < 4.0 { r as f32 } else { 0.0 }
-                    })
-                    .collect(),
-                ..Default::default()
-            };
-            let g = mapper.scan_geometry(&scan);
+            let g = mapper.scan_geometry(&wall_ahead());
             let field = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5);
             let geometry = field.geometry;
             let (_, seen, _) = field.with_unknown_mask(&g.seen, &g.shadows);
@@ -1348,22 +1352,7 @@ mod tests {
         // The map saw the wall x = 3 from the origin; the wall is 10 cm thick.
         let o = MapperOptions::default();
         let mapper = Mapper::new(o.clone());
-        let increment = 1f64.to_radians();
-        let scan = LaserScan {
-            angle_min: -90f64.to_radians(),
-            angle_increment: increment,
-            range_min: 0.1,
-            range_max: 80.0,
-            ranges: (0..181)
-                .map(|i| {
-                    let a = -std::f64::consts::FRAC_PI_2 + i as f64 * increment;
-                    let r = 3.0 / a.cos();
-                    if a.cos() > 0.0 && (r * a.sin()).abs() < 4.0 { r as f32 } else { 0.0 }
-                })
-                .collect(),
-            ..Default::default()
-        };
-        let g = mapper.scan_geometry(&scan);
+        let g = mapper.scan_geometry(&wall_ahead());
         let field = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5)
             .with_seen(&Seen { rays: g.seen.clone(), shadows: g.shadows.clone() });
         let ys: Vec<f64> = (-20..=20).map(|i| f64::from(i) * 0.05).collect();
