@@ -1177,16 +1177,16 @@ fn face_chords(segments: &[(Segment, f64, usize)], span: f64) -> Vec<[f64; 2]> {
     (0..segments.len())
         .map(|k| {
             let (mut lo, mut hi) = (k, k);
-            while chord(lo, hi)[0].hypot(chord(lo, hi)[1]) < span {
+            loop {
+                let c = chord(lo, hi);
                 let left = lo > 0 && joined(lo - 1);
                 let right = hi + 1 < segments.len() && joined(hi);
-                if !left && !right {
-                    break;
+                if c[0].hypot(c[1]) >= span || !(left || right) {
+                    return c;
                 }
                 lo -= usize::from(left);
                 hi += usize::from(right);
             }
-            chord(lo, hi)
         })
         .collect()
 }
