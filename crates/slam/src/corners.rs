@@ -107,25 +107,28 @@ fn mark_jambs(vertices: &[[f64; 2]], laser: [f64; 2], corner: &mut [Option<[f64;
 /// half at one vertex in a hundred.
 fn vertex_corners(vertices: &[[f64; 2]], laser: [f64; 2]) -> Vec<(usize, bool)> {
     let gap = |a: [f64; 2], b: [f64; 2]| (b[0] - a[0]).hypot(b[1] - a[1]);
+    // Squared, to compare (a square root per vertex walked was a tenth of a dense log's work).
+    let gap2 = |a: [f64; 2], b: [f64; 2]| (b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2);
     // The means of the vertices from `i` on (`step` 1) or back (`step` -1) whose distance from
     // vertex `i` is under `reach / 2`, up to the first that is not, and from `reach` to
     // `2 * reach`, up to the first that is farther: one walk for both.
     let means = |i: usize, step: isize, reach: f64| -> Option<([f64; 2], [f64; 2])> {
         let (mut near, mut far) = (([0.0, 0.0], 0.0), ([0.0, 0.0], 0.0));
         let mut near_open = true;
+        let (half2, reach2, twice2) = ((reach / 2.0).powi(2), reach * reach, (2.0 * reach).powi(2));
         let mut j = i as isize;
         while j >= 0 && (j as usize) < vertices.len() {
             let p = vertices[j as usize];
-            let d = gap(vertices[i], p);
-            if d >= 2.0 * reach {
+            let d2 = gap2(vertices[i], p);
+            if d2 >= twice2 {
                 break;
             }
-            if d < reach / 2.0 && near_open {
+            if d2 < half2 && near_open {
                 near = ([near.0[0] + p[0], near.0[1] + p[1]], near.1 + 1.0);
             } else {
                 near_open = false;
             }
-            if d >= reach {
+            if d2 >= reach2 {
                 far = ([far.0[0] + p[0], far.0[1] + p[1]], far.1 + 1.0);
             }
             j += step;

@@ -1181,7 +1181,7 @@ fn face_chords(segments: &[(Segment, f64, usize)], span: f64) -> Vec<[f64; 2]> {
                 let c = chord(lo, hi);
                 let left = lo > 0 && joined(lo - 1);
                 let right = hi + 1 < segments.len() && joined(hi);
-                if c[0].hypot(c[1]) >= span || !(left || right) {
+                if c[0] * c[0] + c[1] * c[1] >= span * span || !(left || right) {
                     return c;
                 }
                 lo -= usize::from(left);
