@@ -534,9 +534,7 @@ impl LikelihoodField {
         if v < 0.0 || self.faces.is_empty() {
             return v;
         }
-        // On the grid: off it the value is unknown.
-        let faces = self.faces[cy as usize * g.width + cx as usize];
-        if Ray::new(ray[0], ray[1]).scores(faces) { v } else { UNKNOWN }
+        if Ray::new(ray[0], ray[1]).scores(self.face_bits(cx, cy)) { v } else { UNKNOWN }
     }
 
     /// The bilinearly interpolated value and its gradient (per metre) at a world point; `None`
