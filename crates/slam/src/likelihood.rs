@@ -46,6 +46,9 @@ pub struct LikelihoodField {
     /// lie on it (see [`cropped`](Self::cropped)): rays are walked on it.
     extent: CellLocator,
     offset: (usize, usize),
+    /// Where on the robot the scans it scores were seen from: a point is scored along its ray
+    /// from there ([`with_laser`](Self::with_laser)).
+    laser: [f64; 2],
 }
 
 /// A world-frame rectangle, metres.
@@ -168,6 +171,7 @@ impl LikelihoodField {
             score_scale: perfect_score(REFERENCE.0, REFERENCE.1) / perfect_score(resolution, sigma),
             extent: CellLocator::new(extent),
             offset: (0, 0),
+            laser: [0.0, 0.0],
         };
         if let Some(keep) = keep {
             (field.geometry, field.offset) = field.crop(keep);
@@ -408,6 +412,20 @@ impl LikelihoodField {
         }
     }
 
+    /// The field for scans whose laser sits at `laser` (x, y) on the robot: their points are
+    /// scored along their rays from there, which decides the faces a ray passes through
+    /// ([`nearest_seen`](Self::nearest_seen)). (From the robot's centre instead, a point seen
+    /// 120° off the heading 1 m away by a laser 0.13 m ahead lies 6° off its ray.)
+    pub fn with_laser(mut self, laser: [f64; 2]) -> LikelihoodField {
+        self.laser = laser;
+        self
+    }
+
+    /// Where on the robot the scans it scores were seen from ([`with_laser`](Self::with_laser)).
+    pub fn laser(&self) -> [f64; 2] {
+        self.laser
+    }
+
     /// Whether some cell was seen only through shadows ([`crate::faces`]).
     pub fn has_faces(&self) -> bool {
         !self.faces.is_empty()
@@ -646,6 +664,7 @@ impl LikelihoodField {
             score_scale: self.score_scale,
             extent: CellLocator::new(geometry),
             offset: (0, 0),
+            laser: self.laser,
         }
     }
 }

@@ -778,7 +778,8 @@ impl Mapper {
             let o = &self.options;
             // Margin for the search window; points past it land on unknown space anyway.
             let margin = o.window.linear + 3.0 * o.sigma;
-            let field = LocalField::build(&points, &seen, o.resolution, o.sigma, margin);
+            let mut field = LocalField::build(&points, &seen, o.resolution, o.sigma, margin);
+            field.fine = field.fine.with_laser([o.laser.x, o.laser.y]);
             self.local = Some(LocalMap { keys, generation: self.generation, inserted: 0, field });
         } else if let Some(m) = self.local.as_mut() {
             for (points, seen) in inserts {
@@ -1381,6 +1382,25 @@ mod tests {
                 assert!(v.is_some_and(|(v, _, _)| v > 0.75), "from {at:?}, y = {y}: {v:?}");
             }
         }
+    }
+
+    #[test]
+    fn a_point_is_scored_along_its_ray_from_the_laser() {
+        // The map saw the wall x = 3 from the origin (its far face 10 cm behind, as above).
+        let o = MapperOptions::default();
+        let g = Mapper::new(o.clone()).scan_geometry(&wall_ahead());
+        let seen = Seen { rays: g.seen.clone(), shadows: g.shadows.clone() };
+        let field = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5).with_seen(&seen);
+        // A robot on the map's side, heading along the wall (+y) at x = 1.5, whose laser is
+        // mounted 3 m to its right (made that far to make the point): the laser is beyond
+        // the wall, and what it reads at x = 3.11 is the far face.
+        let pose = Pose2::new(1.5, 0.0, std::f64::consts::FRAC_PI_2);
+        let points: Vec<[f64; 2]> = (-10..=10).map(|i| [f64::from(i) * 0.1, -1.61]).collect();
+        assert!(in_world(&points, pose).iter().all(|w| (w[0] - 3.11).abs() < 1e-9));
+        // Taken along rays from the robot's centre, the far face's points cross the face the
+        // map saw and are scored against it; from the laser, they are not.
+        assert_eq!(coverage(&field, &points, pose), 1.0);
+        assert_eq!(coverage(&field.clone().with_laser([0.0, -3.0]), &points, pose), 0.0);
     }
 
     /// A SICK scan (181 beams at 1°, noise-free, no return past 80 m) from the origin of a

@@ -93,11 +93,19 @@ fn spread_of(candidates: &[(f64, f64, i64, i64)], cell: f64) -> Spread {
     }
 }
 
-/// `points` (robot frame) at `pose` as rays from the robot, world frame: the direction each
-/// point was seen in (the laser's offset on the robot is small beside the ranges).
-fn rays(points: &[[f64; 2]], pose: Pose2) -> impl Iterator<Item = [f64; 2]> + '_ {
+/// `points` (robot frame) at `pose`, world frame: each as its offset from the robot and the
+/// direction it was seen in, its ray from the field's laser ([`LikelihoodField::laser`]).
+fn rays<'a>(
+    field: &LikelihoodField,
+    points: &'a [[f64; 2]],
+    pose: Pose2,
+) -> impl Iterator<Item = ([f64; 2], [f64; 2])> + 'a {
     let (s, c) = pose.theta.sin_cos();
-    points.iter().map(move |p| [c * p[0] - s * p[1], s * p[0] + c * p[1]])
+    let laser = field.laser();
+    points.iter().map(move |p| {
+        let (x, y) = (p[0] - laser[0], p[1] - laser[1]);
+        ([c * p[0] - s * p[1], s * p[0] + c * p[1]], [c * x - s * y, s * x + c * y])
+    })
 }
 
 /// The field values (unknown: negative) of `points` (robot frame) at `pose`, each seen along
@@ -107,7 +115,7 @@ fn values<'a>(
     points: &'a [[f64; 2]],
     pose: Pose2,
 ) -> impl Iterator<Item = f32> + 'a {
-    rays(points, pose).map(move |r| field.nearest_seen(pose.x + r[0], pose.y + r[1], r))
+    rays(field, points, pose).map(move |(r, ray)| field.nearest_seen(pose.x + r[0], pose.y + r[1], ray))
 }
 
 /// Sum and count of the known field values of `points` (robot frame) at `pose`.
@@ -497,9 +505,8 @@ pub fn refine(
         let (s, c) = pose.theta.sin_cos();
         let mut h = prior;
         let mut g = prior * offset(pose);
-        for p in points {
-            let ray = [c * p[0] - s * p[1], s * p[0] + c * p[1]];
-            let Some((v, dx, dy)) = field.sample_seen(pose.x + ray[0], pose.y + ray[1], ray) else {
+        for (p, (w, ray)) in points.iter().zip(rays(field, points, pose)) {
+            let Some((v, dx, dy)) = field.sample_seen(pose.x + w[0], pose.y + w[1], ray) else {
                 continue;
             };
             let r = 1.0 - v;
@@ -517,8 +524,8 @@ pub fn refine(
     }
     let cost = |pose: Pose2| {
         let (mut sum, mut n) = (0.0, 0usize);
-        for r in rays(points, pose) {
-            if let Some((v, _, _)) = field.sample_seen(pose.x + r[0], pose.y + r[1], r) {
+        for (r, ray) in rays(field, points, pose) {
+            if let Some((v, _, _)) = field.sample_seen(pose.x + r[0], pose.y + r[1], ray) {
                 sum += (1.0 - v).powi(2);
                 n += 1;
             }
@@ -536,9 +543,8 @@ pub fn refine(
 pub fn hessian(field: &LikelihoodField, points: &[[f64; 2]], pose: Pose2) -> nalgebra::Matrix3<f64> {
     let (s, c) = pose.theta.sin_cos();
     let mut h = nalgebra::Matrix3::<f64>::zeros();
-    for p in points {
-        let ray = [c * p[0] - s * p[1], s * p[0] + c * p[1]];
-        let Some((_, dx, dy)) = field.sample_seen(pose.x + ray[0], pose.y + ray[1], ray) else { continue };
+    for (p, (r, ray)) in points.iter().zip(rays(field, points, pose)) {
+        let Some((_, dx, dy)) = field.sample_seen(pose.x + r[0], pose.y + r[1], ray) else { continue };
         let dtheta = dx * (-s * p[0] - c * p[1]) + dy * (c * p[0] - s * p[1]);
         let j = nalgebra::Vector3::new(dx, dy, dtheta);
         h += j * j.transpose();

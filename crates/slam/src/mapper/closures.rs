@@ -538,6 +538,7 @@ fn closure_field(
         None => LikelihoodField::new(map, o.resolution, o.sigma, margin),
     }
     .with_seen(seen)
+    .with_laser([o.laser.x, o.laser.y])
 }
 
 /// Where `points` (robot frame) can land when matched about `guess` in `window`: the search

@@ -131,7 +131,8 @@ impl Mapper {
             Some(keep) => LikelihoodField::cropped(&map, o.resolution, o.sigma, 1.0, keep),
             None => LikelihoodField::new(&map, o.resolution, o.sigma, 1.0),
         }
-        .with_seen(&seen);
+        .with_seen(&seen)
+        .with_laser([o.laser.x, o.laser.y]);
         let m = refine(&field, points, pose, pose, weak_prior(points.len()), 20);
         let d = [m.pose.x - pose.x, m.pose.y - pose.y, normalize_angle(m.pose.theta - pose.theta)];
         // With a weak prior the refinement slides freely along what the scan does not
@@ -225,7 +226,9 @@ impl Mapper {
                 let submap = &submaps[group[0].0];
                 let (map, seen) = self.world_map_from(&submap.nodes, &none);
                 let margin = o.final_window.linear + 1.0;
-                let field = LikelihoodField::new(&map, o.resolution, o.sigma, margin).with_seen(&seen);
+                let field = LikelihoodField::new(&map, o.resolution, o.sigma, margin)
+                    .with_seen(&seen)
+                    .with_laser([o.laser.x, o.laser.y]);
                 let coarse = field.max_pooled(4);
                 group.iter().map(|&(_, k)| self.final_closure(submap, k, &field, &coarse, &o)).collect()
             })

@@ -71,10 +71,13 @@ pub(super) fn fits_shared_better(
     found: Pose2,
 ) -> bool {
     let (mut sum_prediction, mut sum_found, mut shared) = (0.0, 0.0, 0usize);
+    // Each point's ray from the laser ([`LikelihoodField::laser`]), there in the world.
+    let laser = |at: Pose2| in_world(&[field.laser()], at)[0];
+    let (from_prediction, from_found) = (laser(prediction), laser(found));
+    let ray = |w: [f64; 2], l: [f64; 2]| [w[0] - l[0], w[1] - l[1]];
     for (p, q) in in_world(points, prediction).into_iter().zip(in_world(points, found)) {
-        let ray = |w: [f64; 2], at: Pose2| [w[0] - at.x, w[1] - at.y];
-        let a = field.nearest_seen(p[0], p[1], ray(p, prediction));
-        let b = field.nearest_seen(q[0], q[1], ray(q, found));
+        let a = field.nearest_seen(p[0], p[1], ray(p, from_prediction));
+        let b = field.nearest_seen(q[0], q[1], ray(q, from_found));
         if a >= 0.0 && b >= 0.0 {
             sum_prediction += f64::from(a);
             sum_found += f64::from(b);
