@@ -22,7 +22,7 @@ pub const SECTORS: usize = 32;
 /// angle, through a doorway often at 20–30° to it; a grazing ray's reading a centimetre
 /// behind the face the map saw must still count (32 sectors, not 16: there the wrong side
 /// was told only from 22.5° on, and the right side's grazing rays from 67.5° were lost, and
-/// with them loop closures along corridors).
+/// with them loop closures along corridors). [`Ray::strict`] takes one sector fewer.
 const THROUGH: usize = SECTORS / 4;
 
 /// The sector of direction `(dx, dy)` (0 for no direction; some sector for not a number),
@@ -50,20 +50,27 @@ pub fn face_bit(dx: f64, dy: f64) -> u32 {
     1 << sector(dx, dy)
 }
 
-/// The face bits a ray in each sector passes through.
-const PASSES: [u32; SECTORS] = {
+/// The face bits a ray in each sector passes through, taking the faces up to `through`
+/// sectors either side of its own.
+const fn passes(through: usize) -> [u32; SECTORS] {
     let mut out = [0u32; SECTORS];
     let mut r = 0;
     while r < SECTORS {
         let mut d = 0;
-        while d <= 2 * THROUGH {
-            out[r] |= 1 << ((r + SECTORS + d - THROUGH) % SECTORS);
+        while d <= 2 * through {
+            out[r] |= 1 << ((r + SECTORS + d - through) % SECTORS);
             d += 1;
         }
         r += 1;
     }
     out
-};
+}
+
+/// [`passes`] at [`THROUGH`]: within a quarter turn and a sector's slack.
+const PASSES: [u32; SECTORS] = passes(THROUGH);
+
+/// [`passes`] a sector fewer: never past a quarter turn.
+const PASSES_STRICT: [u32; SECTORS] = passes(THROUGH - 1);
 
 /// A scan's ray, to tell which shadow cells it may score.
 #[derive(Clone, Copy, Debug)]
@@ -75,6 +82,18 @@ impl Ray {
     /// The ray in direction `(dx, dy)` (world frame; any length).
     pub fn new(dx: f64, dy: f64) -> Ray {
         Ray { passes: PASSES[sector(dx, dy)] }
+    }
+
+    /// The ray in direction `(dx, dy)`, passing only through faces less than a quarter turn
+    /// from it whatever the sectors' quantization (those within a quarter turn less a sector
+    /// always). A wall's near face seen at a grazing angle, where the map holds only its far
+    /// face (seen from the room beyond, through a doorway), lies in the far face's shadow, a
+    /// wall's thickness behind it; there [`new`](Self::new)'s slack (up to 101°), and chords
+    /// bent a sector near a corner, score it and pull the scan back by that thickness. The
+    /// price is a grazing reading a centimetre behind the face the map saw, 79–90° from its
+    /// normal, left unscored: what a closure's checks count.
+    pub fn strict(dx: f64, dy: f64) -> Ray {
+        Ray { passes: PASSES_STRICT[sector(dx, dy)] }
     }
 
     /// Whether a point of this ray in a cell with face bits `faces` is scored: always in a
@@ -116,6 +135,26 @@ mod tests {
                 prop_assert!(scored, "ray {angle:.3} rad from the normal is not scored");
             }
             if angle > TAU / 4.0 + width + 1e-9 {
+                prop_assert!(!scored, "ray {angle:.3} rad from the normal is scored");
+            }
+        }
+
+        /// A strict ray more than a quarter turn from a face's normal does not pass through
+        /// the face; one less than a quarter turn less a sector's width does.
+        #[test]
+        fn a_strict_ray_never_scores_a_shadow_cell_past_a_quarter_turn(
+            normal in -10.0f64..10.0,
+            ray in -10.0f64..10.0,
+        ) {
+            let (nx, ny) = direction(normal);
+            let (rx, ry) = direction(ray);
+            let scored = Ray::strict(rx, ry).scores(face_bit(nx, ny));
+            let angle = between(normal, ray);
+            let width = TAU / SECTORS as f64;
+            if angle < TAU / 4.0 - width - 1e-9 {
+                prop_assert!(scored, "ray {angle:.3} rad from the normal is not scored");
+            }
+            if angle > TAU / 4.0 + 1e-9 {
                 prop_assert!(!scored, "ray {angle:.3} rad from the normal is scored");
             }
         }

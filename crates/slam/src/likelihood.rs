@@ -49,6 +49,8 @@ pub struct LikelihoodField {
     /// Where on the robot the scans it scores were seen from: a point is scored along its ray
     /// from there ([`with_laser`](Self::with_laser)).
     laser: [f64; 2],
+    /// Whether rays pass through faces by [`Ray::strict`] ([`with_strict_faces`](Self::with_strict_faces)).
+    strict_faces: bool,
 }
 
 /// A world-frame rectangle, metres.
@@ -172,6 +174,7 @@ impl LikelihoodField {
             extent: CellLocator::new(extent),
             offset: (0, 0),
             laser: [0.0, 0.0],
+            strict_faces: false,
         };
         if let Some(keep) = keep {
             (field.geometry, field.offset) = field.crop(keep);
@@ -421,6 +424,22 @@ impl LikelihoodField {
         self
     }
 
+    /// The field with rays passing through faces by [`Ray::strict`]: never past a quarter
+    /// turn of a face's normal. For the local map a scan is refined against, where a wall's
+    /// near face scored against its far face pulls every match back (on office-grid every 3 s
+    /// with perfect odometry, the backward pull at the true pose was a quarter less); not for
+    /// a loop closure's, whose checks count the grazing readings the strict rule leaves out
+    /// (docs/BENCHMARKS.md).
+    pub fn with_strict_faces(mut self) -> LikelihoodField {
+        self.strict_faces = true;
+        self
+    }
+
+    /// The ray in world direction `ray`, passing through faces as this field has them.
+    fn ray(&self, ray: [f64; 2]) -> Ray {
+        if self.strict_faces { Ray::strict(ray[0], ray[1]) } else { Ray::new(ray[0], ray[1]) }
+    }
+
     /// Where on the robot the scans it scores were seen from ([`with_laser`](Self::with_laser)).
     pub fn laser(&self) -> [f64; 2] {
         self.laser
@@ -552,7 +571,7 @@ impl LikelihoodField {
         if v < 0.0 || self.faces.is_empty() {
             return v;
         }
-        if Ray::new(ray[0], ray[1]).scores(self.face_bits(cx, cy)) { v } else { UNKNOWN }
+        if self.ray(ray).scores(self.face_bits(cx, cy)) { v } else { UNKNOWN }
     }
 
     /// The bilinearly interpolated value and its gradient (per metre) at a world point; `None`
@@ -571,7 +590,7 @@ impl LikelihoodField {
             return None;
         }
         if faces != [0; 4] {
-            let r = Ray::new(ray[0], ray[1]);
+            let r = self.ray(ray);
             if !faces.iter().all(|&f| r.scores(f)) {
                 return None;
             }
@@ -665,6 +684,7 @@ impl LikelihoodField {
             extent: CellLocator::new(geometry),
             offset: (0, 0),
             laser: self.laser,
+            strict_faces: self.strict_faces,
         }
     }
 }

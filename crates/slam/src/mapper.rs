@@ -779,7 +779,7 @@ impl Mapper {
             // Margin for the search window; points past it land on unknown space anyway.
             let margin = o.window.linear + 3.0 * o.sigma;
             let mut field = LocalField::build(&points, &seen, o.resolution, o.sigma, margin);
-            field.fine = field.fine.with_laser([o.laser.x, o.laser.y]);
+            field.fine = field.fine.with_laser([o.laser.x, o.laser.y]).with_strict_faces();
             self.local = Some(LocalMap { keys, generation: self.generation, inserted: 0, field });
         } else if let Some(m) = self.local.as_mut() {
             for (points, seen) in inserts {
@@ -1380,6 +1380,40 @@ mod tests {
                 let p = [3.04, y];
                 let v = field.sample_seen(p[0], p[1], from(at, p));
                 assert!(v.is_some_and(|(v, _, _)| v > 0.75), "from {at:?}, y = {y}: {v:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_local_maps_field_does_not_score_a_walls_far_face_just_past_grazing() {
+        // The map saw the wall x = 3 from the origin; its far face, 10 cm behind, is in the
+        // shadow. A ray 95° off the face's normal (5° past grazing, from beyond the wall)
+        // reads the far face there: the sectors' slack scores it, the strict rule does not.
+        let o = MapperOptions::default();
+        let g = Mapper::new(o.clone()).scan_geometry(&wall_ahead());
+        let seen = Seen { rays: g.seen.clone(), shadows: g.shadows.clone() };
+        let lenient = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5).with_seen(&seen);
+        let strict = lenient.clone().with_strict_faces();
+        let ys: Vec<f64> = (-10..=10).map(|i| f64::from(i) * 0.05).collect();
+        let ray = |degrees: f64| [degrees.to_radians().cos(), degrees.to_radians().sin()];
+        let known = |field: &LikelihoodField, p: [f64; 2], ray: [f64; 2]| {
+            field.nearest_seen(p[0], p[1], ray) >= 0.0 || field.sample_seen(p[0], p[1], ray).is_some()
+        };
+        for &y in &ys {
+            // The face's normal lies at one edge of a sector or the other (its chord is the
+            // wall's, give or take rounding): the slack lets the rays on that side through.
+            let slack = known(&lenient, [3.11, y], ray(95.0)) || known(&lenient, [3.11, y], ray(-95.0));
+            assert!(slack, "y = {y}: the slack no longer scores it");
+            assert!(!known(&strict, [3.11, y], ray(95.0)), "y = {y}: scored 5° past grazing");
+            assert!(!known(&strict, [3.11, y], ray(-95.0)), "y = {y}: scored 5° past grazing");
+        }
+        // A reading 4 cm through the face, on a ray 75° off its normal from the map's side,
+        // is scored by both.
+        for &y in &ys {
+            for degrees in [75.0, -75.0, 0.0] {
+                let p = [3.04, y];
+                assert!(lenient.sample_seen(p[0], p[1], ray(degrees)).is_some(), "y = {y}, {degrees}°");
+                assert!(strict.sample_seen(p[0], p[1], ray(degrees)).is_some(), "y = {y}, {degrees}°");
             }
         }
     }
