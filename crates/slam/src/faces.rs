@@ -120,7 +120,9 @@ mod tests {
 
     proptest! {
         /// A ray less than a quarter turn from a face's normal passes through the face; one a
-        /// sector's width past a quarter turn, or more, does not.
+        /// sector's width past a quarter turn, or more, does not. A strict ray, a sector less:
+        /// one less than a quarter turn less a sector's width passes, one past a quarter turn
+        /// does not.
         #[test]
         fn a_ray_scores_a_shadow_cell_from_the_face_side_only(
             normal in -10.0f64..10.0,
@@ -128,34 +130,16 @@ mod tests {
         ) {
             let (nx, ny) = direction(normal);
             let (rx, ry) = direction(ray);
-            let scored = Ray::new(rx, ry).scores(face_bit(nx, ny));
             let angle = between(normal, ray);
             let width = TAU / SECTORS as f64;
-            if angle < TAU / 4.0 - 1e-9 {
-                prop_assert!(scored, "ray {angle:.3} rad from the normal is not scored");
-            }
-            if angle > TAU / 4.0 + width + 1e-9 {
-                prop_assert!(!scored, "ray {angle:.3} rad from the normal is scored");
-            }
-        }
-
-        /// A strict ray more than a quarter turn from a face's normal does not pass through
-        /// the face; one less than a quarter turn less a sector's width does.
-        #[test]
-        fn a_strict_ray_never_scores_a_shadow_cell_past_a_quarter_turn(
-            normal in -10.0f64..10.0,
-            ray in -10.0f64..10.0,
-        ) {
-            let (nx, ny) = direction(normal);
-            let (rx, ry) = direction(ray);
-            let scored = Ray::strict(rx, ry).scores(face_bit(nx, ny));
-            let angle = between(normal, ray);
-            let width = TAU / SECTORS as f64;
-            if angle < TAU / 4.0 - width - 1e-9 {
-                prop_assert!(scored, "ray {angle:.3} rad from the normal is not scored");
-            }
-            if angle > TAU / 4.0 + 1e-9 {
-                prop_assert!(!scored, "ray {angle:.3} rad from the normal is scored");
+            for (r, slack) in [(Ray::new(rx, ry), width), (Ray::strict(rx, ry), 0.0)] {
+                let scored = r.scores(face_bit(nx, ny));
+                if angle < TAU / 4.0 + slack - width - 1e-9 {
+                    prop_assert!(scored, "ray {angle:.3} rad from the normal is not scored");
+                }
+                if angle > TAU / 4.0 + slack + 1e-9 {
+                    prop_assert!(!scored, "ray {angle:.3} rad from the normal is scored");
+                }
             }
         }
 
