@@ -1285,6 +1285,15 @@ mod tests {
         assert_eq!(pins_motion(&diagonal(1e9, 1e9, bar * 0.99), &spin, 0.0), (false, false));
     }
 
+    /// The field of [`wall_ahead`] as the mapper's default options see it: rays, shadows and
+    /// faces (the wall x = 3 seen from the origin).
+    fn field_of_wall_ahead() -> LikelihoodField {
+        let o = MapperOptions::default();
+        let g = Mapper::new(o.clone()).scan_geometry(&wall_ahead());
+        let seen = Seen { rays: g.seen.clone(), shadows: g.shadows.clone() };
+        LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5).with_seen(&seen)
+    }
+
     /// A noise-free scan through 1° beams of the wall x = 3 ahead, y within ±4 (the rest: no
     /// return).
     fn wall_ahead() -> LaserScan {
@@ -1351,11 +1360,7 @@ mod tests {
     #[test]
     fn a_walls_far_face_is_not_scored_against_the_face_the_map_saw() {
         // The map saw the wall x = 3 from the origin; the wall is 10 cm thick.
-        let o = MapperOptions::default();
-        let mapper = Mapper::new(o.clone());
-        let g = mapper.scan_geometry(&wall_ahead());
-        let field = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5)
-            .with_seen(&Seen { rays: g.seen.clone(), shadows: g.shadows.clone() });
+        let field = field_of_wall_ahead();
         let ys: Vec<f64> = (-20..=20).map(|i| f64::from(i) * 0.05).collect();
         // Its far face, 10 cm behind: in the shadow (known to a ray from the map's side) ...
         let far = |y: f64| [3.11, y];
@@ -1389,10 +1394,7 @@ mod tests {
         // The map saw the wall x = 3 from the origin; its far face, 10 cm behind, is in the
         // shadow. A ray 95° off the face's normal (5° past grazing, from beyond the wall)
         // reads the far face there: the sectors' slack scores it, the strict rule does not.
-        let o = MapperOptions::default();
-        let g = Mapper::new(o.clone()).scan_geometry(&wall_ahead());
-        let seen = Seen { rays: g.seen.clone(), shadows: g.shadows.clone() };
-        let lenient = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5).with_seen(&seen);
+        let lenient = field_of_wall_ahead();
         let strict = lenient.clone().with_strict_faces();
         let ys: Vec<f64> = (-10..=10).map(|i| f64::from(i) * 0.05).collect();
         let ray = |degrees: f64| [degrees.to_radians().cos(), degrees.to_radians().sin()];
@@ -1421,10 +1423,7 @@ mod tests {
     #[test]
     fn a_point_is_scored_along_its_ray_from_the_laser() {
         // The map saw the wall x = 3 from the origin (its far face 10 cm behind, as above).
-        let o = MapperOptions::default();
-        let g = Mapper::new(o.clone()).scan_geometry(&wall_ahead());
-        let seen = Seen { rays: g.seen.clone(), shadows: g.shadows.clone() };
-        let field = LikelihoodField::new(&g.walls, o.resolution, o.sigma, 3.5).with_seen(&seen);
+        let field = field_of_wall_ahead();
         // A robot on the map's side, heading along the wall (+y) at x = 1.5, whose laser is
         // mounted 3 m to its right (made that far to make the point): the laser is beyond
         // the wall, and what it reads at x = 3.11 is the far face.
